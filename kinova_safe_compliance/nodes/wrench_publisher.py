@@ -5,7 +5,9 @@ publishes the newest record as a ``geometry_msgs/WrenchStamped`` in ``frame_id``
 ``~/bias`` and reports on ``/diagnostics``. The decisions it takes, and why:
 
 * Receiving. rclpy cannot wait on a file descriptor, so a reader thread blocks in ``select`` on
-  the client's socket, drains it as soon as a datagram arrives and publishes from that thread.
+  the client's socket, drains it as soon as a datagram arrives and publishes from that thread
+  every record it found (two or three after a late wake-up: 3.9 % of 10 000 records on an idle
+  machine when only the newest was published).
   Measured on the project's 2-core machine against a 1 kHz box in another process (10 s runs,
   shared machine): a 0.5 ms rclpy timer draining the socket republished 963-987 Hz at 67-85 % of
   a core; a thread waking the executor through a guard condition 915-994 Hz at 75-77 %; a reader
@@ -207,21 +209,27 @@ class WrenchPublisherNode(Node):
 
     def _receive(self) -> None:
         with self._lock:
-            sample = self._client.drain()
-            if sample is None:
+            samples = self._client.drain_all()
+            if not samples:
                 return
             now = time.monotonic()
-            self._last_sample, self._last_record_time = sample, now
-            if sample.status.level is StatusLevel.ERROR:
-                self.counters.fault_withheld += 1
-                return
-            wrench = self._compensate(sample.wrench, now)
-            if wrench is None:
-                self.counters.uncompensated_withheld += 1
-            elif not np.all(np.isfinite(wrench)):
-                self.counters.non_finite_withheld += 1
-            else:
-                self._publish(wrench, sample.ft_sequence)
+            self._last_sample, self._last_record_time = samples[-1], now
+            # poll_period_s = 0 republishes every record, also those of a burst (a late wake-up
+            # of this thread finds two or three); > 0 publishes the newest of each drain.
+            for sample in samples if self._poll_period == 0.0 else samples[-1:]:
+                self._handle(sample, now)
+
+    def _handle(self, sample, now: float) -> None:
+        if sample.status.level is StatusLevel.ERROR:
+            self.counters.fault_withheld += 1
+            return
+        wrench = self._compensate(sample.wrench, now)
+        if wrench is None:
+            self.counters.uncompensated_withheld += 1
+        elif not np.all(np.isfinite(wrench)):
+            self.counters.non_finite_withheld += 1
+        else:
+            self._publish(wrench, sample.ft_sequence)
 
     def _compensate(self, wrench: np.ndarray, now: float) -> np.ndarray | None:
         values = self._params.values  # one consistent snapshot: the callback swaps the dict

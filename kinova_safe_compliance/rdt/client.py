@@ -163,7 +163,16 @@ class RdtClient:
 
     def drain(self) -> RdtSample | None:
         """Read every pending datagram; return the newest valid record, ``None`` if none."""
-        newest = None
+        samples = self.drain_all()
+        return samples[-1] if samples else None
+
+    def drain_all(self) -> list[RdtSample]:
+        """Read every pending datagram; return its valid records in stream order (maybe none).
+
+        For a consumer that wants every record (a 1 kHz stream republished one for one) even
+        when the records arrived in a burst, e.g. behind a late wake-up of its reader.
+        """
+        samples = []
         for _ in range(self._max):
             data = self._receive()
             if data is None:
@@ -176,8 +185,9 @@ class RdtClient:
                 continue
             for record in records:
                 sample = self._accept(record)
-                newest = newest if sample is None else sample
-        return newest
+                if sample is not None:
+                    samples.append(sample)
+        return samples
 
     def _accept(self, record: RdtRecord) -> RdtSample | None:
         if not self._tracker.accept(record.rdt_sequence):

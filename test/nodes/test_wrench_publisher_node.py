@@ -288,7 +288,7 @@ def test_fuzzed_datagrams_never_come_out_and_the_node_keeps_publishing(make_rig,
     rig.spin_until(lambda: rig.wrenches, every=lambda: fake_box.next(W))
     rig.spin_until(lambda: rig.count("datagrams") == fake_box.rdt)
     rng = np.random.default_rng(2024)
-    malformed = whole = 0
+    malformed = whole = 0  # whole: fault records in well-formed datagrams
     for i in range(400):
         kind = i % 5
         if kind == 0:  # short, including the empty datagram
@@ -302,7 +302,7 @@ def test_fuzzed_datagrams_never_come_out_and_the_node_keeps_publishing(make_rig,
             data = rng.bytes(36 * int(rng.integers(1, 4)))
             words = [int.from_bytes(data[j + 8:j + 12], "big") for j in range(0, len(data), 36)]
             assert all(decode_status(w).level is StatusLevel.ERROR for w in words)
-            whole += 1
+            whole += len(words)
         malformed += kind < 3
         fake_box.raw(data)
         if i % 40 == 39:  # let the reader keep up: well within any receive buffer
@@ -318,6 +318,7 @@ def test_fuzzed_datagrams_never_come_out_and_the_node_keeps_publishing(make_rig,
         assert np.all(np.isfinite(value))
         assert np.allclose(value, W, atol=QUANTUM) or np.allclose(value, good, atol=QUANTUM)
     c = rig.counters()
+    # Every fault record the sequence tracker accepts (random rdt_sequence: not all) is withheld.
     assert 1 <= int(c["fault_withheld"]) <= whole and c["reader_errors"] == "0"
     assert c["malformed_datagrams"] == str(malformed)
 
@@ -499,3 +500,21 @@ def test_the_executable_runs_from_its_params_file_and_stops_the_stream_on_sigint
     assert proc.returncode == 0, out
     box.poll()
     assert box.mode is StreamMode.IDLE  # its last words were the stop request
+
+
+def test_a_burst_of_records_is_republished_one_for_one(make_rig, make_box):
+    box = make_box()
+    rig = make_rig(box.address[1], box)  # poll_period_s = 0: every record
+    rig.connect()
+    rig.quiet(0.1)
+    n, published = len(rig.wrenches), rig.count("published")
+    with rig.node._lock:  # the reader blocks on the lock while the five pile up: one burst
+        for i in range(1, 6):
+            box.publish(W * i)
+        time.sleep(0.05)
+    rig.spin_until(lambda: len(rig.wrenches) >= n + 5)
+    rig.quiet(0.1)
+    values = [as_array(m) for m in rig.wrenches[n:]]
+    assert len(values) == 5 and rig.count("published") - published == 5
+    for i, value in enumerate(values, start=1):  # in stream order, none superseded
+        assert np.allclose(value, W * i, atol=QUANTUM)
