@@ -7,12 +7,13 @@ Writes ``DIR/report.md``, ``DIR/results.json``, PNG plots and ``DIR/trials/<tria
 parameters, logs, kept bags); DIR defaults to ``runs/<experiment>-<YYYYmmdd-HHMMSS>/`` under
 ``--runs-root`` (default ``./runs``). The last line printed on stdout is DIR. Exit code 0 when
 the report was written (whatever the numbers), 1 when the run failed, 2 on bad arguments, 130
-when interrupted (Ctrl-C: the running trial's processes are stopped first).
+when interrupted (Ctrl-C or SIGTERM: the running trial's processes are stopped first).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -51,6 +52,10 @@ def _out_dir(args) -> Path:
     return out
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.trials is not None and args.trials < 1:
@@ -69,6 +74,9 @@ def main(argv=None) -> int:
     print(f"reproduce: {args.experiment} — {module.DESCRIPTION}; ROS_DOMAIN_ID={ros.domain_id}; "
           f"output in {out}", file=sys.stderr, flush=True)
     ctx = ExperimentContext(args.experiment, settings, run, out, runner, progress=not args.no_progress)
+    # SIGTERM would end this process at once and orphan the trial's bringup and recorder (their own
+    # sessions); as an interrupt it unwinds through TrialRunner, which stops them first.
+    signal.signal(signal.SIGTERM, _interrupt)
     start = time.monotonic()
     try:
         results, report = module.run(ctx)

@@ -96,7 +96,7 @@ def score_record(record, settings: dict, gain: float, dynamics) -> tuple[dict, d
         "rmse_n": {name: analysis.rmse(forces[name], truth, w["scored"]) for name in ("residual", "fused", "ft_raw")},
         "filtered_extreme_after_lift_n": float(_extreme(forces["filtered"][:, axis], record.t, lift)),
     }
-    return numbers, {"t": record.t, "axis": axis, **{k: v[:, axis] for k, v in forces.items()}}
+    return numbers, {"t": record.t, "axis": axis, "load": step, **{k: v[:, axis] for k, v in forces.items()}}
 
 
 def _landing(t, y, before, step, start):
@@ -152,7 +152,7 @@ def _figure(ctx, gains, series) -> str:
     settings = ctx.settings
     drop = float(settings["drop_time_s"])
     fig, axs = plt.subplots(2, len(gains), figsize=(7 * len(gains), 8.5), squeeze=False,
-                            gridspec_kw={"height_ratios": [3, 2]})
+                            gridspec_kw={"height_ratios": [3, 2]}, layout="constrained")
     for col, gain in enumerate(gains):
         s = series[col]
         label = f"f_{_AXES[s['axis']]} [N] (ft_frame)"
@@ -162,22 +162,25 @@ def _figure(ctx, gains, series) -> str:
         shown = s["t"] >= float(settings["plot_from_s"])
         plots.estimator_panel(axs[0, col], s["t"][shown], {k: (y[shown], n) for k, (y, n) in curves.items()},
                               f"K_I = {gain:g} 1/s", label)
-        _clip_to_levels(axs[0, col], s)
+        _clip_to_levels(axs[0, col], s, shown)
         zoom = (s["t"] >= drop - 0.05) & (s["t"] < drop + 0.4)
         plots.estimator_panel(axs[1, col], s["t"][zoom], {k: (y[zoom], n) for k, (y, n) in curves.items()},
                               f"K_I = {gain:g} 1/s: the impact (full scale)", label)
-    axs[0, 0].legend(loc="lower left", fontsize=8)
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside upper center", ncol=len(labels), fontsize=9)
     path = plots.save(fig, ctx.out / "fig2_weight_drop.png")
     return path.name
 
 
-def _clip_to_levels(ax, s):
-    """y-limits around the static levels, so that the ~10 ms impact spike (zoomed below) does not
-    flatten the slow dynamics the figure is about."""
-    rest = np.percentile(np.concatenate([s[k] for k in ("truth", "residual", "fused", "filtered")]), [1, 99])
-    lo, hi = min(rest[0], -0.2), max(rest[1], 0.2)
-    span = hi - lo
-    ax.set_ylim(lo - 0.3 * span, hi + 0.3 * span)
+def _clip_to_levels(ax, s, shown):
+    """y-limits that hold every curve except during the impact spike — the samples where the true
+    force exceeds twice the weight's static load (~10 ms, shown full scale in the panel below) —
+    so that the spike does not flatten the slow dynamics the figure is about."""
+    keep = shown & (np.abs(s["truth"]) <= 2.0 * abs(s["load"]))
+    values = np.concatenate([s[k][keep] for k in ("truth", "ft_raw", "residual", "filtered", "fused")])
+    lo, hi = min(values.min(), -0.2), max(values.max(), 0.2)
+    margin = 0.08 * (hi - lo)
+    ax.set_ylim(lo - margin, hi + margin)
 
 
 def _error(run: dict, name: str, window: str) -> float:
@@ -197,7 +200,8 @@ def render_report(ctx, results: dict) -> str:
         "# fig2 — a weight dropped onto the F/T sensor (simulation)", "",
         f"Run {results['created']}; wall time {results['wall_time_s']['total']:.0f} s for {len(runs)} runs.", "",
         f"![Fig. 2]({results['figure']})", "",
-        "Top: the whole run (y-axis clipped around the static levels; the impact is in full scale below). "
+        "Top: the whole run (the y-axis leaves out the ~10 ms impact spike, where the true force exceeds twice "
+        "the weight's load; it is in full scale below). "
         "Colours as in the paper: raw F/T yellow, residual green, filtered F/T red, our method blue; the true "
         "force dashed black.", "",
         "## Numbers (loaded axis of ft_frame)", "",

@@ -2,11 +2,11 @@
 
 Protocol of one trial (paper §IV-A-1; times in simulation seconds, K_I = 10 by default):
 
-* t = 0: the torque offsets are calibrated (Kinova's candle-pose "Set Offset", the driver's
-  ``calibrate_torque_offsets`` action and setting), then a 1.25 kg payload is
-  attached rigidly at the tool; the arm holds its initial
-  configuration q0 in Kortex position mode (the driver's hold), the residual r and the fusion
-  start from zero and settle (``settle_time_s`` = 10/K_I);
+* t = 0: the torque offsets are calibrated (Kinova's candle-pose "Set Offset": the driver's
+  ``calibrate_torque_offsets`` action, switched by the setting of the same name), then a
+  1.25 kg payload is attached rigidly at the tool; the arm holds its initial configuration q0
+  in Kortex position mode (the driver's hold); r and the fusion start from zero and settle
+  (``settle_time_s`` = 10/K_I);
 * t = t_s: ``start_torque_mode``; the QP controller, with γ = 1 on the pose and posture tasks
   ("compliant mode"), commands τʳ without compensating τ̂e, so the arm falls under the payload
   until the compliant pose task (a lowered stiffness, see config/experiments.yaml) and the

@@ -86,3 +86,28 @@ def test_table1_two_short_trials_write_a_complete_report(tmp_path):
     assert (out / "trials" / "trial_001" / "scenario.yaml").is_file()
 
     assert _processes_of_domain(domain) == []
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(90)
+def test_sigterm_stops_the_running_trial_and_its_processes(tmp_path):
+    domain = 1 + (os.getpid() + 25) % 100  # neither conftest's nor the test above's
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "3",
+         "--out", str(out), "--domain-id", str(domain), "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        log = out / "trials" / "trial_000" / "bringup.log"
+        deadline = time.monotonic() + 40.0
+        while time.monotonic() < deadline and "graph up" not in (log.read_text() if log.is_file() else ""):
+            time.sleep(0.2)
+        assert "graph up" in log.read_text(), "the first trial's graph never came up"
+        proc.terminate()
+        output, _ = proc.communicate(timeout=40)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, output
+    assert "interrupted" in output
+    assert _processes_of_domain(domain) == []
