@@ -4,6 +4,9 @@
 gen3_driver:
   ros__parameters:
     clock_mode: realtime  # realtime: step every 1 ms of wall time; lockstep: step when the answering command arrived, publish /clock
+    spin_mode: waitset  # waitset: the command subscription on one persistent wait set (1 kHz); executor: rclpy's executor for everything
+    realtime_priority: 50  # SCHED_FIFO priority of the process's threads, the highest of the graph (0: normal; refused without CAP_SYS_NICE: logged)
+    timing_log_file: ""  # per-step timing arrays (.npz) written here at shutdown, for scripts/bench; empty: off
     lockstep_timeout_s: 0.5  # [s] lockstep: wall time to wait for the command answering the current state before stepping without one (counted as missed)
     lockstep_min_subscribers: 1  # lockstep start gate: subscribers of /gen3/joint_states to wait for
     lockstep_wait_for_ft_client: true  # lockstep start gate: wait for an RDT client of the simulated box

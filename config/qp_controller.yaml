@@ -5,6 +5,9 @@
 qp_controller:
   ros__parameters:
     gamma_ramp_time_s: 0.2  # [s] a gamma change ramps linearly over this time (0: one tick), live
+    spin_mode: waitset  # [-] waitset: joint states and tau_hat_e on one persistent wait set; executor: rclpy's executor
+    realtime_priority: 45  # [SCHED_FIFO 0-98] on the command path, below the driver (0: normal)
+    timing_log_file: ""  # [-] per-tick timing arrays (.npz) written here at shutdown, for scripts/bench; empty: off
     tasks:
       ee_pose:
         gamma: 0.0  # [1] gamma_k of the pose task (eq. (24)), live: 0 resists tau_hat_e, 1 yields

@@ -10,3 +10,5 @@ torque_estimator:              # node name
     joint_state_timeout_s: 0.1 # [s] no joint state this long: stale; a bigger stamp gap resets r
     sync_timeout_s: 0.0        # [s] 0: realtime, newest wrench; lockstep: e.g. 0.01, pair stamps
     dt: 0.001                  # [s] sampling period (read-only): the driver's 1 ms step
+    spin_mode: waitset         # [waitset | executor] waitset: joint states and wrench on one persistent wait set
+    realtime_priority: 40      # [SCHED_FIFO 0-98] the lowest of the graph: not on the command path (0: normal)

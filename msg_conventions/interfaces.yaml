@@ -229,6 +229,12 @@ nodes:
     parameters:
       clock_mode: {type: string, default: realtime, choices: [realtime, lockstep], read_only: true,
                    description: "realtime: step every 1 ms of wall time; lockstep: step when the answering command arrived, publish /clock"}
+      spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+      realtime_priority: {type: integer, default: 50, range: [0, 98], read_only: true,
+                          description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
+      timing_log_file: {type: string, default: "", read_only: true,
+                        description: "write per-step timing arrays (.npz) to this file at shutdown, for scripts/bench; empty: off"}
       lockstep_timeout_s: {type: double, default: 0.5, unit: s, range: [0.001, 60.0], read_only: false,
                    description: "lockstep: wall time to wait for the command answering the current state before stepping without one (counted as missed)"}
       lockstep_min_subscribers: {type: integer, default: 1, unit: "", range: [0, 100], read_only: true,
@@ -342,6 +348,8 @@ nodes:
                  description: "header.frame_id of /ft_sensor/wrench: the sensor's measuring frame"}
       poll_period_s: {type: double, default: 0.0, unit: s, range: [0.0, 0.1], read_only: true,
                       description: "0: drain the socket as each datagram arrives and publish every record; > 0: drain at most once per period and publish the newest record (a box streaming faster than needed)"}
+      realtime_priority: {type: integer, default: 42, range: [0, 98], read_only: true,
+                          description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
       silence_timeout_s: {type: double, default: 0.1, unit: s, range: [0.005, 10.0], read_only: false,
                           description: "no valid record for this long (wall time): diagnostics ERROR and the start request re-sent every period; with tool compensation, a joint state older than this withholds the wrench; must exceed 2 * poll_period_s"}
       stamp_mode: {type: string, default: receive_time, choices: [receive_time, sequence], read_only: true,
@@ -357,6 +365,10 @@ nodes:
     parameters:
       residual_gain: {type: double, default: 10.0, unit: 1/s, range: [0.01, 500.0], read_only: false,
                       description: "K_I of the momentum residual (eq. (3)); K_I * dt < 1"}
+      spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+      realtime_priority: {type: integer, default: 40, range: [0, 98], read_only: true,
+                          description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
       use_ft_sensor: {type: bool, default: true, read_only: false,
                       description: "fuse the F/T sensor (eqs. (6)-(7)); false: tau_hat_e = r alone; switching is bumpless"}
       wrench_timeout_s: {type: double, default: 0.02, unit: s, range: [0.001, 10.0], read_only: false,
@@ -372,6 +384,12 @@ nodes:
     parameters:
       tasks.ee_pose.gamma: {type: double, default: 0.0, unit: "1", range: [0.0, 1.0], read_only: false,
                             description: "compliance gamma_k of the end-effector pose task (eq. (24)); 0 stiff, 1 compliant"}
+      spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+      realtime_priority: {type: integer, default: 45, range: [0, 98], read_only: true,
+                          description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
+      timing_log_file: {type: string, default: "", read_only: true,
+                        description: "write per-step timing arrays (.npz) to this file at shutdown, for scripts/bench; empty: off"}
       tasks.posture.gamma: {type: double, default: 1.0, unit: "1", range: [0.0, 1.0], read_only: false,
                             description: "compliance gamma_0 of the posture (null-space) task (eq. (24)); 0 stiff, 1 compliant"}
       gamma_ramp_time_s: {type: double, default: 0.2, unit: s, range: [0.0, 10.0], read_only: false,

@@ -14,6 +14,10 @@ over UDP, fed with the simulated wrench. Timing (parameter ``clock_mode``):
   subscriber is matched and, with the F/T box on, a client streams from it (or after 10 s); it is
   republished every 0.1 s until the first answering command comes.
 
+Both are driven by the node loop (:mod:`kinova_safe_compliance.nodes.common.spin`): the steps
+(realtime) or the 1 ms lockstep checks are the driver's deadlines, ``/gen3/joint_command`` its
+hot subscription, everything else (services, /sim requests, status) waits for the executor's turn.
+
 Per step, in this order: the RDT record of the step, ``/clock`` (lockstep), ``/gen3/joint_states``,
 then the ground truth under ``/sim/``. Stamps are simulation time in lockstep, wall time in
 realtime. The record of state k carries ``ft_sequence = 7k``, so a wrench publisher stamping from
@@ -29,7 +33,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -40,6 +43,8 @@ from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, JointStateIO, qos_for, run_node
+from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.timing import TimingLog
 from kinova_safe_compliance.nodes.driver_messages import kortex_status_message, stamp_from_ns, wrench_message
 from kinova_safe_compliance.rdt import SimulatedNetFt, Transducer
 from kinova_safe_compliance.sim import Gen3Simulation, JointCommand, SimConfig, parameter_specs
@@ -53,6 +58,7 @@ _STEP_NS = 1_000_000  # 1 ms: the simulation step [ns]
 _START_GATE_S = 10.0  # lockstep: publish state 0 after this long even if the graph is not complete
 _REPUBLISH_S = 0.1    # lockstep: republish the state awaiting its first command this often
 _FT_STEP = 7          # ft_sequence per step: a Net F/T samples at 7 kHz
+_WATCH_S = 0.001      # lockstep: period of the start gate / republish / timeout checks [s]
 
 
 def _ns(stamp) -> int:
@@ -74,6 +80,11 @@ class Gen3DriverNode(Node):
         except KinovaSafeComplianceError as error:  # run_node reports ValueError without a traceback
             raise ValueError(str(error)) from error
         self.lockstep = values["clock_mode"] == "lockstep"
+        self.spin_mode, self.realtime_priority = values["spin_mode"], values["realtime_priority"]
+        # Per step: when it was published [s, monotonic] and how long its answering command took
+        # to arrive [us] (NaN: none before the next step): scripts/bench's rate, latency, deadlines.
+        self.timing = TimingLog(values["timing_log_file"], ("step_s", "latency_us"))
+        self._published = None  # (monotonic ns of the awaited state's publication, its latency [us])
         self.io = JointStateIO()
         self.box = self._make_box(values, self.sim.effective_config) if values["ft_box.enabled"] else None
         self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0}
@@ -113,7 +124,8 @@ class Gen3DriverNode(Node):
             self._pub_tau_e = pub(JointState, "/sim/external_torque", qos_for("/sim/external_torque"))
             self._pub_ft = pub(WrenchStamped, "/sim/ft_wrench", qos_for("/sim/ft_wrench"))
         sub = self.create_subscription
-        sub(JointState, "/gen3/joint_command", self._on_command, qos_for("/gen3/joint_command"))
+        self.hot_subscriptions = [sub(JointState, "/gen3/joint_command", self._on_command,
+                                      qos_for("/gen3/joint_command"), callback_group=hot_group(self.spin_mode))]
         sub(Float64, "/sim/payload", self._on_payload, qos_for("/sim/payload"))
         sub(Float64MultiArray, "/sim/drop_weight", self._on_drop_weight, qos_for("/sim/drop_weight"))
         sub(WrenchStamped, "/sim/apply_wrench", self._on_apply_wrench, qos_for("/sim/apply_wrench"))
@@ -123,30 +135,36 @@ class Gen3DriverNode(Node):
             self.create_service(Trigger, f"~/{name}", self._trigger(name, call))
         self.create_timer(1.0 / values["status_rate_hz"], self._publish_status)
         self.create_timer(1.0, self._publish_diagnostics)
-        if self.lockstep:
-            self.create_timer(0.001, self._lockstep_watch)
-            self._tick_timer = None
-        else:  # composed mode steps on this timer; a standalone process replaces it (spin())
-            self._tick_timer = self.create_timer(self.sim.dt, self._realtime_tick)
+        # Every step in realtime, every _WATCH_S in lockstep (start gate, republishing, timeout):
+        # the FastLoop calls on_loop_deadline at self._deadline (spin_mode waitset); with the
+        # standard executor a timer does (the driver then runs in any executor, tests' included).
+        self._deadline = time.monotonic()
+        if self.spin_mode == "executor":
+            self.create_timer(_WATCH_S if self.lockstep else self.sim.dt, self._on_timer)
 
     # ------------------------------------------------------------------------ timing
-    def spin(self, executor) -> None:
-        """Run standalone: lockstep is callback-driven; realtime uses absolute deadlines."""
+    def loop_deadline(self) -> float | None:
+        """Monotonic time [s] of the next step (realtime) or lockstep check; None: on a timer."""
+        return self._deadline if self.spin_mode == "waitset" else None
+
+    def _on_timer(self) -> None:
         if self.lockstep:
-            executor.spin()
-            return
-        self.destroy_timer(self._tick_timer)
-        period, deadline = self.sim.dt, time.monotonic()
-        while rclpy.ok(context=self.context):
-            now = time.monotonic()
-            if now < deadline:
-                executor.spin_once(timeout_sec=deadline - now)
-                continue
+            self._lockstep_watch()
+        else:
             self._realtime_tick()
-            deadline += period
-            if now - deadline > 0.05:  # stalled for 50 steps: resynchronise, don't race to catch up
-                self.counters["overruns"] += 1
-                deadline = now
+
+    def on_loop_deadline(self) -> None:
+        """Realtime: one step, absolute deadlines (the average rate stays 1 kHz); lockstep: the watch."""
+        now = time.monotonic()
+        if self.lockstep:
+            self._deadline = now + _WATCH_S
+            self._lockstep_watch()
+            return
+        self._realtime_tick()
+        self._deadline += self.sim.dt
+        if now - self._deadline > 0.05:  # stalled for 50 steps: resynchronise, don't race to catch up
+            self.counters["overruns"] += 1
+            self._deadline = now
 
     def _realtime_tick(self) -> None:
         command, self._newest = self._newest, None
@@ -190,13 +208,17 @@ class Gen3DriverNode(Node):
         self._publish(state)
 
     def _publish(self, state) -> None:
+        if self._published is not None:
+            self.timing.add(self._published[0] * 1e-9, self._published[1])
         stamp = stamp_from_ns(state.step * _STEP_NS) if self.lockstep else self.get_clock().now().to_msg()
         if self.box is not None:
             self.box.poll()
             self.box.publish(state.ft_wrench)
         if self._pub_clock is not None:
             self._pub_clock.publish(Clock(clock=stamp))
+        published_ns = time.monotonic_ns()
         self._pub_state.publish(self._state_message(state, stamp))
+        self._published = (published_ns, float("nan"))
         if self._truth:
             self._pub_tau_e.publish(self.io.make(stamp, effort=state.external_torque))
             self._pub_ft.publish(wrench_message(stamp, "ft_frame", state.ft_wrench))
@@ -220,6 +242,8 @@ class Gen3DriverNode(Node):
         answers = _ns(msg.header.stamp) == self._awaiting_ns
         if not answers:
             self.counters["late"] += 1
+        elif self._published is not None and self._published[1] != self._published[1]:  # NaN: the first answer
+            self._published = (self._published[0], (time.monotonic_ns() - self._published[0]) * 1e-3)
         if not self.lockstep:
             self._newest = command
         elif answers and self._started:
@@ -300,6 +324,12 @@ class Gen3DriverNode(Node):
     def destroy_node(self):
         if self.box is not None:
             self.box.close()
+        if self._published is not None:
+            self.timing.add(self._published[0] * 1e-9, self._published[1])
+            self._published = None
+        path = self.timing.save()
+        if path is not None:
+            self.get_logger().info(f"timing of {len(self.timing)} steps written to {path}")
         return super().destroy_node()
 
 

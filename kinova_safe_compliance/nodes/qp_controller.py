@@ -71,6 +71,8 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
+from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.timing import TimingLog
 
 __all__ = ["Counters", "QpControllerNode", "main"]
 
@@ -206,9 +208,17 @@ class QpControllerNode(Node):
         self._command_pub = self.create_publisher(JointState, COMMAND, qos_for(COMMAND))
         self._status_pub = self.create_publisher(DiagnosticStatus, STATUS, qos_for(STATUS))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES))
-        self.create_subscription(JointState, EXTERNAL_TORQUE, self._on_external_torque,
-                                 qos_for(EXTERNAL_TORQUE))
+        self.spin_mode, self.realtime_priority = self._applied["spin_mode"], self._applied["realtime_priority"]
+        # Per tick [us]: the dynamics (ControlState.update), the QP (build, solve, τʳ), the whole
+        # tick from the joint state's arrival to the command's publication: for scripts/bench.
+        self.timing = TimingLog(self._applied["timing_log_file"], ("dynamics_us", "qp_us", "tick_us"))
+        group = hot_group(self.spin_mode)
+        # τ̂e first: on a wake-up with both, the joint state then finds its τ̂e (lockstep pairing).
+        self.hot_subscriptions = [
+            self.create_subscription(JointState, EXTERNAL_TORQUE, self._on_external_torque,
+                                     qos_for(EXTERNAL_TORQUE), callback_group=group),
+            self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES),
+                                     callback_group=group)]
         self.create_subscription(PoseStamped, TARGET_POSE, self._on_target_pose, qos_for(TARGET_POSE))
         contract = load_contract()
         self.create_timer(1.0 / float(contract.topic(STATUS)["rate_hz"]), self._publish_status,
@@ -412,11 +422,15 @@ class QpControllerNode(Node):
         end = time.perf_counter()
         self.tick_times_us.append((end - start) * 1e6)
         self.latencies_us.append((end - sample.arrival) * 1e6)
+        self.timing.add(self._tick.get("dynamics_time_us", float("nan")),
+                        self._tick.get("qp_time_us", float("nan")), (end - sample.arrival) * 1e6)
 
     def _control(self, sample: _Sample, tau_ext: np.ndarray) -> np.ndarray:
         """τʳ of this tick, or the fallback torque when the QP gives nothing usable."""
         try:
+            t0 = time.perf_counter()
             self._state.update(sample.q, sample.v, tau_ext)
+            self._tick["dynamics_time_us"] = (time.perf_counter() - t0) * 1e6
             self._apply_targets()
             for task, name in ((self._pose, _GAMMAS[0]), (self._posture, _GAMMAS[1])):
                 if not self._ramps[name].done:  # the setter validates: skip it when steady
@@ -584,6 +598,12 @@ class QpControllerNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
+
+    def destroy_node(self):
+        path = self.timing.save()
+        if path is not None:
+            self.get_logger().info(f"timing of {len(self.timing)} ticks written to {path}")
+        return super().destroy_node()
 
 
 #: Constraint name (parameter prefix ``constraints.<name>.``) → its factory from the parameters.

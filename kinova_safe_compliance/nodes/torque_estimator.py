@@ -56,6 +56,7 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
+from kinova_safe_compliance.nodes.common.spin import hot_group
 
 __all__ = ["Counters", "TorqueEstimatorNode", "WrenchError", "main"]
 
@@ -121,8 +122,14 @@ class TorqueEstimatorNode(Node):
                       for topic in (EXTERNAL_TORQUE, RESIDUAL, FT_FILTERED)}
         self._ee_pub = self.create_publisher(WrenchStamped, EE_WRENCH, qos_for(EE_WRENCH))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES))
-        self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, qos_for(WRENCH))
+        values = self._params.values
+        self.spin_mode, self.realtime_priority = values["spin_mode"], values["realtime_priority"]
+        group = hot_group(self.spin_mode)
+        # The wrench first: on a wake-up with both, the joint state then finds its wrench.
+        self.hot_subscriptions = [
+            self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, qos_for(WRENCH), callback_group=group),
+            self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES),
+                                     callback_group=group)]
         period = 1.0 / float(load_contract().topic(DIAGNOSTICS)["rate_hz"])
         self._diag_window = (time.monotonic(), 0, 0)
         self.create_timer(period, self._publish_diagnostics, clock=self._steady)

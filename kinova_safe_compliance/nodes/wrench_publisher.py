@@ -160,6 +160,7 @@ class WrenchPublisherNode(Node):
         self.counters = Counters()
         self._lock = threading.Lock()  # the client and the counters: reader vs executor
         self._poll_period = values["poll_period_s"]
+        self.realtime_priority = values["realtime_priority"]  # run_node applies it, reader thread included
         self._sequence_clock = (_SequenceClock(values["sequence_period_s"])
                                 if values["stamp_mode"] == "sequence" else None)
         self._msg = WrenchStamped()  # reused by the reader: publish() serialises it at once

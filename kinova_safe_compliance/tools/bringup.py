@@ -8,8 +8,14 @@ exit code, stops the others and exits non-zero. ``--composed`` runs all nodes in
 on one executor instead.
 
 Mode overrides (``--mode``): lockstep sets the driver's ``clock_mode``, ``use_sim_time`` on the
-other nodes, stamp matching in the estimator and the controller, and sequence stamps in the wrench
-publisher, so a run is reproducible; realtime sets the opposite.
+other nodes, stamp matching in the estimator and the controller, sequence stamps in the wrench
+publisher, so a run is reproducible, and no real-time priorities (nothing to gain, and on two cores
+they would starve a recorder); realtime sets the opposite and keeps the configured priorities.
+
+Transport (``--transport``): ``shm`` (default) starts the nodes with Fast DDS's shared-memory
+transport only (``FASTDDS_BUILTIN_TRANSPORTS=SHM``), which the measurements in
+``realtime_notes.md`` and ``scripts/bench`` found faster than the default UDP + SHM; processes
+on the same host with the default transports still talk to them (over shared memory).
 """
 
 from __future__ import annotations
@@ -47,13 +53,17 @@ def mode_overrides(mode: str, nodes=tuple(GRAPH)) -> dict[str, dict]:
     lockstep = mode == "lockstep"
     sync = _SYNC_TIMEOUT_S if lockstep else 0.0
     listeners = sum(name in nodes for name in ("torque_estimator", "qp_controller"))
-    return {
+    overrides = {
         "gen3_driver": {"clock_mode": mode, "lockstep_min_subscribers": listeners,
                         "lockstep_wait_for_ft_client": "wrench_publisher" in nodes},
         "wrench_publisher": {"use_sim_time": lockstep, "stamp_mode": "sequence" if lockstep else "receive_time"},
         "torque_estimator": {"use_sim_time": lockstep, "sync_timeout_s": sync},
         "qp_controller": {"use_sim_time": lockstep, "sync_timeout_s": sync},
     }
+    if lockstep:  # nothing to gain from priorities, and they would starve a recorder on 2 cores
+        for values in overrides.values():
+            values["realtime_priority"] = 0
+    return overrides
 
 
 def parse_overrides(items: list[str]) -> dict[str, dict]:
@@ -89,15 +99,16 @@ def _forward(name: str, stream) -> None:
 class _Graph:
     """The node processes and their supervision."""
 
-    def __init__(self):
+    def __init__(self, env: dict | None = None):
         self.procs: dict[str, subprocess.Popen] = {}
+        self._env = env
 
     def start(self, name: str, params: list[str]) -> None:
         args = [sys.executable, "-m", f"kinova_safe_compliance.nodes.{name}", "--ros-args"]
         for path in params:
             args += ["--params-file", path]
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
+                                start_new_session=True, env=self._env)
         threading.Thread(target=_forward, args=(name, proc.stdout), daemon=True).start()
         self.procs[name] = proc
 
@@ -153,8 +164,16 @@ def _start_graph(graph: _Graph, files, timeout_s: float) -> str | None:
     return None
 
 
+def transport_env(transport: str) -> dict:
+    """The environment of the node processes for ``--transport`` (``default`` or ``shm``)."""
+    env = dict(os.environ)
+    if transport == "shm":
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = "SHM"
+    return env
+
+
 def _run_processes(files, args) -> int:
-    graph = _Graph()
+    graph = _Graph(transport_env(args.transport))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -186,6 +205,10 @@ def _run_composed(files, args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from kinova_safe_compliance.nodes.common.main import spin_nodes
+    from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
+
+    os.environ.update({k: v for k, v in transport_env(args.transport).items() if k.startswith("FASTDDS")})
     ros_args = ["--ros-args"] + [a for name in files for path in files[name] for a in ("--params-file", path)]
     rclpy.init(args=ros_args)
     executor, nodes = SingleThreadedExecutor(), []
@@ -194,10 +217,14 @@ def _run_composed(files, args) -> int:
             module = importlib.import_module(f"kinova_safe_compliance.nodes.{name}")
             nodes.append(getattr(module, GRAPH[name])())
             executor.add_node(nodes[-1])
+        # One process: the highest priority any of its nodes asks for.
+        apply_realtime_priority(max(getattr(n, "realtime_priority", 0) for n in nodes), nodes[0].get_logger().info)
         print(f"bringup: composed graph up ({', '.join(files)}) in {args.mode} mode", flush=True)
-        end = time.monotonic() + args.duration if args.duration else None
-        while rclpy.ok() and (end is None or time.monotonic() < end):
-            executor.spin_once(timeout_sec=0.1)
+        if args.duration:
+            stopper = threading.Timer(args.duration, rclpy.try_shutdown)
+            stopper.daemon = True
+            stopper.start()
+        spin_nodes(nodes, executor)
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
@@ -212,6 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
     parser.add_argument("--composed", action="store_true", help="all nodes in this process, one executor")
+    parser.add_argument("--transport", choices=["shm", "default"], default="shm",
+                        help="Fast DDS transports of the nodes: shared memory only (default) or UDP + SHM")
     parser.add_argument("--nodes", nargs="+", choices=list(GRAPH), default=list(GRAPH),
                         help="a subset of the graph (default: all four)")
     parser.add_argument("--config-dir", type=Path, default=None, help="default: the installed config/")

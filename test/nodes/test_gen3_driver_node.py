@@ -72,7 +72,8 @@ class Rig:
     """
 
     def __init__(self, context, params: dict, rdt: bool = False):
-        overrides = [Parameter(name, value=value) for name, value in params.items()]
+        # In-process rigs spin the standard executor; the FastLoop has its own tests (test_spin.py).
+        overrides = [Parameter(name, value=value) for name, value in {"spin_mode": "executor", **params}.items()]
         self.node = Gen3DriverNode(context=context, parameter_overrides=overrides)
         self.peer = rclpy.create_node("gen3_driver_test_peer", context=context)
         self.executor = SingleThreadedExecutor(context=context)

@@ -144,7 +144,7 @@ class Loop(Peer):
     """
 
     def __init__(self, context, scenario_file, controller=None, tau_source="zero"):
-        params = {"sync_timeout_s": 5.0, **(controller or {})}
+        params = {"spin_mode": "executor", "sync_timeout_s": 5.0, **(controller or {})}
         self.controller = QpControllerNode(
             context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         super().__init__(context, "qp_controller_loop_peer", [self.controller])
@@ -167,7 +167,7 @@ class Loop(Peer):
                         and self.client.service_is_ready(), what="controller discovery")
         self.driver = Gen3DriverNode(context=context, parameter_overrides=[
             Parameter(k, value=v) for k, v in {
-                "clock_mode": "lockstep", "ft_box.enabled": False, "reality_gap": False,
+                "spin_mode": "executor", "clock_mode": "lockstep", "ft_box.enabled": False, "reality_gap": False,
                 "scenario_file": str(scenario_file), "lockstep_timeout_s": 10.0,
                 "lockstep_min_subscribers": 2, "status_rate_hz": 200.0}.items()])
         self.executor.add_node(self.driver)
@@ -384,6 +384,7 @@ class Feeder(Peer):
     """The controller alone, fed one synthetic joint state at a time."""
 
     def __init__(self, context, **params):
+        params = {"spin_mode": "executor", **params}  # in-process: the standard executor (see test_spin.py)
         self.controller = QpControllerNode(
             context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         super().__init__(context, "qp_controller_feed_peer", [self.controller])

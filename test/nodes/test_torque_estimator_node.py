@@ -96,7 +96,8 @@ class Harness:
     """The node under test and a peer node that feeds it and records its outputs."""
 
     def __init__(self, context, **params):
-        overrides = [Parameter(name, value=value) for name, value in params.items()]
+        # In-process rigs spin the standard executor; the FastLoop has its own tests (test_spin.py).
+        overrides = [Parameter(name, value=value) for name, value in {"spin_mode": "executor", **params}.items()]
         self.node = TorqueEstimatorNode(context=context, parameter_overrides=overrides)
         self.peer = rclpy.create_node("torque_estimator_test_peer", context=context)
         self.executor = SingleThreadedExecutor(context=context)

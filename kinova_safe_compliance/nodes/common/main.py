@@ -1,4 +1,4 @@
-"""The common main() of every node: init, spin, clean shutdown on Ctrl-C or external shutdown."""
+"""The common main() of every node: init, priority, spin, clean shutdown on Ctrl-C or external shutdown."""
 
 from __future__ import annotations
 
@@ -8,27 +8,39 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-__all__ = ["run_node"]
+from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
+from kinova_safe_compliance.nodes.common.spin import FastLoop, run_standard
+
+__all__ = ["run_node", "spin_nodes"]
+
+
+def spin_nodes(nodes, executor) -> None:
+    """Spin ``nodes`` (already on ``executor``) until shutdown: on the :class:`FastLoop` when every
+    node asks for ``spin_mode: waitset`` (a node without the parameter has no hot path and does not
+    care), else on the standard executor."""
+    modes = {getattr(node, "spin_mode", None) for node in nodes} - {None}
+    if modes == {"waitset"}:
+        FastLoop(nodes, executor).spin()
+    else:
+        run_standard(nodes, executor)
 
 
 def run_node(node_class, args=None) -> int:
     """Run one node until shutdown; returns the process exit code.
 
     A node that fails to start (for example a parameter file value out of range) logs why and
-    exits with 1 instead of printing a traceback.
+    exits with 1 instead of printing a traceback. A node's ``realtime_priority`` (if it has one)
+    is applied to the whole process once the node exists, so the DDS threads get it too.
     """
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = node_class()
+        apply_realtime_priority(getattr(node, "realtime_priority", 0), node.get_logger().info)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin = getattr(node, "spin", None)  # a node with its own timing loop (the driver) runs it
-        if callable(spin):
-            spin(executor)
-        else:
-            executor.spin()
+        spin_nodes([node], executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     # Start-up validation failed: say why, no traceback. rclpy raises ParameterException (not a
@@ -36,6 +48,10 @@ def run_node(node_class, args=None) -> int:
     except (ValueError, ParameterException) as error:
         print(f"[{node_class.__name__}] cannot start: {error}", file=sys.stderr)
         code = 1
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C tore the context down under a call in flight: a clean stop all the same.
     finally:
         if node is not None:
             node.destroy_node()

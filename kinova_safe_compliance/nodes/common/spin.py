@@ -1,0 +1,143 @@
+"""The 1 kHz loop: a node's hot subscriptions on one persistent wait set, the rest on the executor.
+
+rclpy's ``SingleThreadedExecutor`` rebuilds its wait set over every entity of every node on each
+wait (≈ 0.2 ms here), so a node answering 1000 messages a second spends most of its time there:
+the whole graph on it held 7 % of its deadlines (``scripts/bench``). :class:`FastLoop` instead
+waits on the few subscriptions that carry the 1 kHz traffic with one wait set kept for the whole
+run (rclpy's low-level ``WaitSet``), takes and handles their messages itself, calls the nodes'
+own deadlines (the driver's step), and lets the executor handle everything else (parameter
+services, timers, /clock, /sim requests) with a non-blocking ``spin_once`` every
+``housekeeping_period_s``. One thread does it all, so the nodes need no locks.
+
+A node takes part through three optional attributes:
+
+* ``hot_subscriptions``: subscriptions created with :data:`LOOP_OWNED` as callback group (the
+  executor then leaves them alone: that group never lets it execute) — see :func:`hot_group`;
+* ``loop_deadline()``: monotonic time [s] of its next deadline, or ``None``;
+* ``on_loop_deadline()``: called once that time has come.
+
+``rclpy.impl.implementation_singleton`` is internal API, stable for the pinned rclpy only; it is
+used here and nowhere else, and ``spin_mode: executor`` (the standard executor for everything, the
+nodes' deadlines on timers: :func:`run_standard`) is the fallback, tested like this loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from typing import Sequence
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+__all__ = ["FastLoop", "SPIN_MODES", "hot_group", "run_standard"]
+
+SPIN_MODES = ("waitset", "executor")
+_HOUSEKEEPING_S = 0.005  # [s] services and timers wait at most this long; ~2 % of a core
+_TAKE_LIMIT = 16         # messages taken from one subscription per wake-up (depth-1 QoS: 1)
+_MAX_WAIT_S = 0.05       # [s] the loop looks at the context (shutdown) at least this often
+
+
+class _LoopOwned(CallbackGroup):
+    """A callback group the executor may never execute: its entities belong to the loop."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def hot_group(spin_mode: str) -> CallbackGroup | None:
+    """The callback group for a node's hot subscriptions in ``spin_mode``: the loop's own group
+    for ``waitset``, ``None`` (the node's default group) for ``executor``."""
+    if spin_mode not in SPIN_MODES:
+        raise ValueError(f"spin_mode must be one of {SPIN_MODES}, got {spin_mode!r}")
+    return _LoopOwned() if spin_mode == "waitset" else None
+
+
+class FastLoop:
+    """Run ``nodes`` (all on ``executor``) until their context shuts down; see the module docstring.
+
+    Args:
+        nodes: the nodes; their ``hot_subscriptions`` are handled in this order on each wake-up
+            (put inputs that others wait for, like τ̂e before joint states, first).
+        executor: the executor the nodes were added to, for everything else.
+        housekeeping_period_s: how often the executor gets a non-blocking turn [s].
+    """
+
+    def __init__(self, nodes: Sequence, executor, housekeeping_period_s: float = _HOUSEKEEPING_S):
+        self._nodes = list(nodes)
+        self._executor = executor
+        self._period = housekeeping_period_s
+        self._context = self._nodes[0].context
+        self._subs = [sub for node in self._nodes for sub in getattr(node, "hot_subscriptions", ())]
+        for sub in self._subs:
+            if not isinstance(sub.callback_group, _LoopOwned):
+                raise ValueError(f"hot subscription {sub.topic_name} must use hot_group('waitset'): "
+                                 "the executor would take its messages too")
+        self._timed = [node for node in self._nodes if callable(getattr(node, "loop_deadline", None))]
+        self.wakeups = 0  # wait returns, for the benchmark's curiosity
+
+    def spin(self) -> None:
+        """Loop until the context is shut down (Ctrl-C, ``try_shutdown`` by a node)."""
+        with contextlib.ExitStack() as stack:
+            # Held for the whole run: a handle in use cannot be destroyed under the loop.
+            handles = [sub.handle for sub in self._subs]
+            for handle in handles:
+                stack.enter_context(handle)
+            stack.enter_context(self._context.handle)
+            wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, self._context.handle)
+            pointers = [(h.pointer, sub, h) for h, sub in zip(handles, self._subs)]
+            next_housekeeping = time.monotonic()
+            try:
+                self._run(wait_set, pointers, next_housekeeping)
+            except Exception:
+                if self._context.ok():
+                    raise
+                # Shutting down (Ctrl-C) in the middle of a take or a wait: rcl calls on a context
+                # being torn down may fail halfway; that is the end of the loop, not an error.
+
+    def _run(self, wait_set, pointers, next_housekeeping: float) -> None:
+        while self._context.ok():
+            now = time.monotonic()
+            wake = min([next_housekeeping, now + _MAX_WAIT_S]
+                       + [t for t in (node.loop_deadline() for node in self._timed) if t is not None])
+            if pointers:
+                wait_set.clear_entities()
+                for _, _, handle in pointers:
+                    wait_set.add_subscription(handle)
+                wait_set.wait(max(int((wake - now) * 1e9), 0))
+                self.wakeups += 1
+                ready = wait_set.get_ready_entities("subscription")
+                if ready:
+                    self._take(pointers, ready)
+            elif wake > now:
+                time.sleep(wake - now)
+            now = time.monotonic()
+            for node in self._timed:
+                due = node.loop_deadline()
+                if due is not None and due <= now:
+                    node.on_loop_deadline()
+            if now >= next_housekeeping:
+                self._executor.spin_once(timeout_sec=0.0)
+                next_housekeeping = time.monotonic() + self._period
+
+    @staticmethod
+    def _take(pointers, ready) -> None:
+        for pointer, sub, handle in pointers:
+            if pointer not in ready:
+                continue
+            for _ in range(_TAKE_LIMIT):
+                taken = handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+
+
+def run_standard(nodes: Sequence, executor) -> None:
+    """The fallback: rclpy's executor for everything (a node's deadlines are then its timers)."""
+    executor.spin()

@@ -1,0 +1,339 @@
+"""``bench``: how well the graph holds 1 kHz on this machine (a benchmark, not a test).
+
+Three measurements, each on its own ROS domain:
+
+1. **Realtime** (``bringup --mode realtime``, four processes, or one with ``--composed``): the
+   arm in torque mode holding a 1.25 kg payload for ``--seconds`` after ``--warmup``. The driver
+   logs, per step, when it published the joint state and when the command answering it arrived
+   (``timing_log_file``); the controller logs its dynamics and QP time per tick. From these:
+   ``rate_hz`` (joint states per second), ``latency_us`` (state published → its command at the
+   driver; p50 / p90 / p99 / max over the answered steps), ``deadline_hit_fraction`` (steps whose
+   answering command arrived before the next step), ``qp_us`` and ``dynamics_us`` (p50, p99), and
+   the CPU each process used (% of one core, from /proc).
+2. **Lockstep** (``bringup --mode lockstep``, four processes): ``lockstep_realtime_factor``,
+   simulated seconds per wall second of a ``--lockstep-seconds`` scenario.
+3. **Offline**: ``offline_realtime_factor``, the cores (simulation, estimator, controller)
+   stepped in this process without DDS (:mod:`kinova_safe_compliance.bench.offline`).
+
+Writes the figures as JSON (``--json``, default ``<out>/bench.json``) and a short Markdown summary
+with the machine's description (``<out>/bench.md``), and prints both. ``--min-rate-hz`` makes the
+exit code 1 when the joint-state rate is below it (CI's gross-regression check); otherwise 0
+once the figures are written, 1 when a run failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "summarise_controller", "summarise_driver"]
+
+_TORQUE_MODE_S = 0.5  # [s] simulation time of start_torque_mode in the realtime scenario
+
+
+def summarise_driver(step_s: np.ndarray, latency_us: np.ndarray) -> dict:
+    """The driver's figures over the steps given.
+
+    Args:
+        step_s: when each state was published [s, monotonic].
+        latency_us: per step, state published → its answering command at the driver [µs];
+            NaN where no answer came before the next step.
+    """
+    answered = latency_us[np.isfinite(latency_us)]
+    span = float(step_s[-1] - step_s[0]) if len(step_s) > 1 else float("nan")
+    periods = np.diff(step_s) * 1e3
+    return {
+        "steps": int(len(step_s)),
+        "rate_hz": (len(step_s) - 1) / span if span > 0 else float("nan"),
+        "period_ms": _percentiles(periods, (50, 99)) | {"max": float(periods.max()) if len(periods) else float("nan")},
+        "deadline_hit_fraction": float(len(answered) / len(latency_us)) if len(latency_us) else float("nan"),
+        "latency_us": _percentiles(answered, (50, 90, 99)) | {"max": float(answered.max()) if len(answered) else float("nan")},
+    }
+
+
+def summarise_controller(dynamics_us: np.ndarray, qp_us: np.ndarray, tick_us: np.ndarray) -> dict:
+    """The controller's per-tick figures [µs] (p50, p99) over the ticks given."""
+    return {"dynamics_us": _percentiles(dynamics_us, (50, 99)), "qp_us": _percentiles(qp_us, (50, 99)),
+            "tick_us": _percentiles(tick_us, (50, 99))}
+
+
+def _percentiles(values: np.ndarray, which) -> dict:
+    values = values[np.isfinite(values)]
+    return {f"p{p}": float(np.percentile(values, p)) if len(values) else float("nan") for p in which}
+
+
+# --- processes ---------------------------------------------------------------------------------
+
+def _cpu_ticks(pid: int) -> int | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return int(fields[11]) + int(fields[12])  # utime + stime [clock ticks]
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Processes whose parent is ``pid`` → the node module they run (or their command)."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            if ppid != pid:
+                continue
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        words = [a.decode(errors="replace") for a in argv if a]
+        module = next((w.rsplit(".", 1)[1] for w in words if w.startswith("kinova_safe_compliance.nodes.")), None)
+        found[int(entry.name)] = module or " ".join(words[:2])
+    return found
+
+
+class _Graph:
+    """A bringup subprocess on its own domain, with its log in ``log``."""
+
+    def __init__(self, args: list[str], env: dict, log: Path):
+        self.log = log
+        self._file = open(log, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "kinova_safe_compliance.tools.bringup", *args],
+                                     env=env, stdout=self._file, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    def wait_up(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            if "graph up" in self.log.read_text():
+                return True
+            time.sleep(0.1)
+        return False
+
+    def stop(self, timeout_s: float = 30.0) -> int:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+        self._file.close()
+        return self.proc.returncode
+
+
+def _env(domain: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def _scenario(tmp: Path, end_s: float | None) -> Path:
+    lines = ["- {t: 0.0, action: attach_payload, mass: 1.25}",
+             f"- {{t: {_TORQUE_MODE_S}, action: start_torque_mode}}"]
+    if end_s is not None:
+        lines.append(f"- {{t: {end_s}, action: end}}")
+    path = tmp / "scenario.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, tmp: Path, domain: int) -> dict:
+    """The realtime figures; see the module docstring."""
+    driver_log, controller_log = tmp / "driver.npz", tmp / "controller.npz"
+    args = ["--mode", "realtime", "--transport", transport,
+            "-p", f"gen3_driver:scenario_file:={_scenario(tmp, None)}",
+            "-p", f"gen3_driver:timing_log_file:={driver_log}",
+            "-p", f"qp_controller:timing_log_file:={controller_log}"] + (["--composed"] if composed else [])
+    graph = _Graph(args, _env(domain), tmp / "realtime.log")
+    try:
+        if not graph.wait_up(90.0):
+            raise RuntimeError(f"the realtime graph did not come up; log: {graph.log}")
+        time.sleep(warmup)
+        pids = {graph.proc.pid: "bringup"} if composed else _children(graph.proc.pid)
+        before, start = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
+        time.sleep(seconds)
+        after, end = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
+    finally:
+        code = graph.stop()
+    hz = os.sysconf("SC_CLK_TCK")
+    cpu = {name if not composed else "composed graph": 100.0 * (after[pid] - before[pid]) / hz / (end - start)
+           for pid, name in pids.items() if before.get(pid) is not None and after.get(pid) is not None}
+    if not driver_log.is_file():
+        raise RuntimeError(f"the driver wrote no timing log (bringup exit code {code}); log: {graph.log}")
+    d = np.load(driver_log)
+    window = (d["step_s"] >= start) & (d["step_s"] <= end)
+    result = summarise_driver(d["step_s"][window], d["latency_us"][window])
+    if controller_log.is_file():
+        c = np.load(controller_log)
+        ticks = len(c["qp_us"])
+        keep = slice(max(ticks - result["steps"], 0), None)  # the last ticks: the measured window
+        result |= summarise_controller(c["dynamics_us"][keep], c["qp_us"][keep], c["tick_us"][keep])
+    result["cpu_percent"] = {k: round(v, 1) for k, v in sorted(cpu.items())}
+    result["seconds"] = end - start
+    return result
+
+
+def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str) -> dict:
+    """Simulated seconds per wall second in lockstep, from the driver's step times."""
+    driver_log = tmp / "driver_lockstep.npz"
+    args = ["--mode", "lockstep", "--transport", transport,
+            "-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
+            "-p", f"gen3_driver:timing_log_file:={driver_log}"]
+    graph = _Graph(args, _env(domain), tmp / "lockstep.log")
+    try:
+        if not graph.wait_up(90.0):
+            raise RuntimeError(f"the lockstep graph did not come up; log: {graph.log}")
+        graph.proc.wait(timeout=60.0 + 20.0 * sim_seconds)  # the scenario's end stops it
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"the lockstep run did not end; log: {graph.log}") from None
+    finally:
+        graph.stop()
+    d = np.load(driver_log)
+    steps = d["step_s"][int(0.1 * len(d["step_s"])):]  # after the start-up
+    wall = float(steps[-1] - steps[0])
+    return {"lockstep_realtime_factor": (len(steps) - 1) * 1e-3 / wall, "sim_seconds": sim_seconds,
+            "wall_seconds": wall, "latency_us": _percentiles(d["latency_us"], (50, 99))}
+
+
+def run_offline(seconds: float) -> dict:
+    from kinova_safe_compliance.bench.offline import offline_realtime_factor
+    return {solver: offline_realtime_factor(seconds, solver=solver) for solver in ("osqp", "daqp")}
+
+
+# --- the report --------------------------------------------------------------------------------
+
+def machine() -> dict:
+    """What the figures were measured on."""
+    model = next((line.split(":", 1)[1].strip() for line in _read("/proc/cpuinfo").splitlines()
+                  if line.startswith("model name")), platform.processor())
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        fifo = True
+    except (OSError, AttributeError):
+        fifo = False
+    from importlib import metadata
+    versions = {}
+    for dist in ("ros-jazzy-rclpy", "osqp", "daqp", "pin", "mujoco"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return {"cpu": model, "cores": os.cpu_count(), "kernel": platform.release(),
+            "python": platform.python_version(), "packages": versions,
+            "rmw": os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (default)"),
+            "sched_fifo_allowed": fifo, "load_average_at_start": list(os.getloadavg())}
+
+
+def _read(path: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError:
+        return ""
+
+
+def markdown(results: dict) -> str:
+    """The short summary."""
+    m, rt = results["machine"], results.get("realtime", {})
+    lines = [f"# scripts/bench — {results['created']}", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, Linux {m['kernel']}, Python {m['python']}, "
+             f"rclpy {m['packages'].get('ros-jazzy-rclpy', '?')}, {m['rmw']}, SCHED_FIFO "
+             f"{'allowed' if m['sched_fifo_allowed'] else 'not allowed'}; load average at start "
+             f"{', '.join(f'{x:.2f}' for x in m['load_average_at_start'])}.", "",
+             f"Command: `{results['command']}`", ""]
+    if rt:
+        lat = rt["latency_us"]
+        lines += [f"## Realtime, {'composed (one process)' if results['composed'] else 'four processes'}, "
+                  f"{rt['seconds']:.0f} s, transport {results['transport']}", "",
+                  "| figure | value | target |", "|---|---|---|",
+                  f"| rate_hz (joint states) | {rt['rate_hz']:.1f} | 1000 |",
+                  f"| deadline_hit_fraction | {rt['deadline_hit_fraction']:.4f} | "
+                  f"≥ {0.999 if results['composed'] else 0.995} |",
+                  f"| latency_us p50 / p90 / p99 / max | {lat['p50']:.0f} / {lat['p90']:.0f} / {lat['p99']:.0f} / "
+                  f"{lat['max']:.0f} | p99 < 1000 |"]
+        if "qp_us" in rt:
+            lines += [f"| qp_us p50 / p99 | {rt['qp_us']['p50']:.0f} / {rt['qp_us']['p99']:.0f} | |",
+                      f"| dynamics_us p50 / p99 | {rt['dynamics_us']['p50']:.0f} / {rt['dynamics_us']['p99']:.0f} | |",
+                      f"| controller tick_us p50 / p99 (arrival → command sent) | {rt['tick_us']['p50']:.0f} / "
+                      f"{rt['tick_us']['p99']:.0f} | |"]
+        lines += ["", "CPU [% of one core]: " + ", ".join(f"{k} {v:.0f}" for k, v in rt["cpu_percent"].items()), ""]
+    if "lockstep" in results:
+        ls = results["lockstep"]
+        lines += [f"Lockstep: lockstep_realtime_factor {ls['lockstep_realtime_factor']:.2f} (target ≥ 1; "
+                  f"{ls['sim_seconds']:g} simulated s in {ls['wall_seconds']:.1f} s).", ""]
+    if "offline" in results:
+        parts = [f"{solver} {r['offline_realtime_factor']:.1f}" for solver, r in results["offline"].items()]
+        lines += [f"Offline (cores without DDS): offline_realtime_factor {', '.join(parts)} (target ≥ 20).", ""]
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=30.0, help="[s] measured realtime window")
+    parser.add_argument("--warmup", type=float, default=3.0, help="[s] realtime run before measuring")
+    parser.add_argument("--composed", action="store_true", help="the four nodes in one process")
+    parser.add_argument("--transport", choices=["shm", "default"], default="shm", help="see bringup --transport")
+    parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the lockstep run")
+    parser.add_argument("--offline-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the offline run")
+    parser.add_argument("--json", type=Path, default=None, help="default: <out>/bench.json")
+    parser.add_argument("--out", type=Path, default=None, help="default: runs/bench-<time>/")
+    parser.add_argument("--min-rate-hz", type=float, default=0.0,
+                        help="exit 1 when the joint-state rate is below this (CI: a gross regression)")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    created = datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = args.out or Path("runs") / f"bench-{created}"
+    out.mkdir(parents=True, exist_ok=True)
+    results = {"created": created, "command": "scripts/bench " + " ".join(argv if argv is not None else sys.argv[1:]),
+               "composed": args.composed, "transport": args.transport, "machine": machine()}
+    domain = 1 + (os.getpid() + 40) % 100
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
+            tmp = Path(tmp)
+            print(f"bench: realtime, {args.seconds:g} s ...", file=sys.stderr, flush=True)
+            results["realtime"] = run_realtime(args.seconds, args.warmup, args.composed, args.transport, tmp, domain)
+            if args.lockstep_seconds > 0:
+                print(f"bench: lockstep, {args.lockstep_seconds:g} simulated s ...", file=sys.stderr, flush=True)
+                results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport)
+            if args.offline_seconds > 0:
+                print(f"bench: offline, {args.offline_seconds:g} simulated s per solver ...", file=sys.stderr, flush=True)
+                results["offline"] = run_offline(args.offline_seconds)
+    except (RuntimeError, OSError) as error:
+        print(f"bench: failed: {error}", file=sys.stderr)
+        return 1
+    flat = {"rate_hz": results["realtime"]["rate_hz"],
+            "deadline_hit_fraction": results["realtime"]["deadline_hit_fraction"],
+            "latency_us": results["realtime"]["latency_us"]}
+    if "lockstep" in results:
+        flat["lockstep_realtime_factor"] = results["lockstep"]["lockstep_realtime_factor"]
+    if "offline" in results:
+        flat["offline_realtime_factor"] = {s: r["offline_realtime_factor"] for s, r in results["offline"].items()}
+    results = {**flat, **results}
+    json_path = args.json or out / "bench.json"
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(results, indent=2) + "\n")
+    summary = markdown(results)
+    (out / "bench.md").write_text(summary + "\n")
+    print(summary)
+    print(f"bench: wrote {json_path} and {out / 'bench.md'}", file=sys.stderr)
+    if args.min_rate_hz and not results["rate_hz"] >= args.min_rate_hz:
+        print(f"bench: FAIL: rate {results['rate_hz']:.1f} Hz < {args.min_rate_hz:g} Hz", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

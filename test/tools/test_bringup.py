@@ -1,0 +1,101 @@
+"""bringup: the graph as processes or composed, its supervision, and what each mode sets."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from kinova_safe_compliance.nodes.common import qos_for
+from kinova_safe_compliance.tools.bringup import mode_overrides, transport_env
+
+from ..conftest import PYTHON
+
+BRINGUP = [PYTHON, "-m", "kinova_safe_compliance.tools.bringup"]
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(entry))
+            except (OSError, ValueError):
+                pass
+    return out
+
+
+def _commands(rclpy_context, proc, count: int, timeout: float = 60.0) -> list[JointState]:
+    node = rclpy.create_node("bringup_test_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    got = []
+    node.create_subscription(JointState, "/gen3/joint_command", got.append, qos_for("/gen3/joint_command"))
+    try:
+        deadline = time.monotonic() + timeout
+        while len(got) < count and time.monotonic() < deadline and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        node.destroy_node()
+    return got
+
+
+def test_lockstep_turns_priorities_off_and_realtime_keeps_them():
+    lockstep, realtime = mode_overrides("lockstep"), mode_overrides("realtime")
+    assert all(values["realtime_priority"] == 0 for values in lockstep.values())
+    assert all("realtime_priority" not in values for values in realtime.values())  # config's
+    assert transport_env("shm")["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM"
+    assert transport_env("default").get("FASTDDS_BUILTIN_TRANSPORTS") == os.environ.get("FASTDDS_BUILTIN_TRANSPORTS")
+
+
+@pytest.mark.timeout(120)
+def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclpy_context):
+    proc = spawn(BRINGUP + ["--mode", "realtime"])
+    got = _commands(rclpy_context, proc, 200)
+    assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
+    assert all(len(m.effort) == 7 for m in got)
+    nodes = _children(proc.pid)
+    assert len(nodes) == 4
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "bringup: stopped" in out, out
+    assert "Traceback" not in out, out[max(out.find("Traceback") - 300, 0):][:4000]
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
+
+
+@pytest.mark.timeout(120)
+def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
+    log = tmp_path / "bringup.log"
+    with open(log, "w") as out:
+        proc = spawn(BRINGUP + ["--mode", "realtime"], stdout=out)
+    deadline = time.monotonic() + 60.0
+    while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
+        assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
+        time.sleep(0.1)
+    nodes = _children(proc.pid)
+    victim = next(pid for pid in nodes if b"torque_estimator" in open(f"/proc/{pid}/cmdline", "rb").read())
+    os.kill(victim, signal.SIGKILL)
+    proc.wait(timeout=30)
+    out = log.read_text()
+    assert proc.returncode != 0
+    assert "node torque_estimator exited with code -9; stopping the graph" in out
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
+
+
+@pytest.mark.timeout(120)
+def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rclpy_context):
+    proc = spawn(BRINGUP + ["--mode", "realtime", "--composed", "--duration", "8"])
+    got = _commands(rclpy_context, proc, 200)
+    assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
+    assert _children(proc.pid) == []  # no node processes: all four in bringup's
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "composed graph up" in out and "Traceback" not in out
