@@ -429,6 +429,8 @@ nodes:
                                        description: "xi_off of eq. (16): approach speed allowed on top of the speed at which d_i was crossed"}
       constraints.joint_limit.gain: {type: double, default: 0.0, unit: 1/s, range: [0.0, 1.0e+4], read_only: false,
                                      description: "lambda_theta of the damper; 0: 1/dt"}
+      qp_solver: {type: string, default: osqp, choices: [osqp, daqp], read_only: true,
+                  description: "QP back-end: osqp (ADMM, warm-started, sparsity reused) or daqp (dense dual active-set, exact; scripts/bench_qp --compare-solvers)"}
       use_external_torque: {type: bool, default: true, read_only: false,
                             description: "put tau_hat_e into the torque equation (10) and the gamma terms of (24); false: leave it out (the 'without' row of Table II)"}
       fallback.damping: {type: double_array, default: [4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0], unit: N.m.s/rad, size: [7], range: [0.0, 100.0], read_only: false,

@@ -244,7 +244,7 @@ class QpControllerNode(Node):
             self._set_posture_target(values["tasks.posture.target"])
         except ControlError as error:  # run_node reports ValueError without a traceback
             raise ValueError(f"{NAME}: {error}") from error
-        self._solver = QPSolver()
+        self._solver = QPSolver(solver=values["qp_solver"])
 
     def _make_ramp(self, target: float, start: float | None = None) -> GammaRamp:
         ramp = GammaRamp(target if start is None else start, self._applied["gamma_ramp_time_s"],

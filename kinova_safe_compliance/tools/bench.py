@@ -147,13 +147,16 @@ def _scenario(tmp: Path, end_s: float | None) -> Path:
     return path
 
 
-def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, tmp: Path, domain: int) -> dict:
-    """The realtime figures; see the module docstring."""
+def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, tmp: Path, domain: int,
+                 params: list[str] = ()) -> dict:
+    """The realtime figures; see the module docstring. ``params``: extra ``node:name:=value``."""
     driver_log, controller_log = tmp / "driver.npz", tmp / "controller.npz"
     args = ["--mode", "realtime", "--transport", transport,
             "-p", f"gen3_driver:scenario_file:={_scenario(tmp, None)}",
             "-p", f"gen3_driver:timing_log_file:={driver_log}",
             "-p", f"qp_controller:timing_log_file:={controller_log}"] + (["--composed"] if composed else [])
+    for item in params:
+        args += ["-p", item]
     graph = _Graph(args, _env(domain), tmp / "realtime.log")
     try:
         if not graph.wait_up(90.0):
@@ -183,12 +186,14 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
     return result
 
 
-def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str) -> dict:
+def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, params: list[str] = ()) -> dict:
     """Simulated seconds per wall second in lockstep, from the driver's step times."""
     driver_log = tmp / "driver_lockstep.npz"
     args = ["--mode", "lockstep", "--transport", transport,
             "-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
             "-p", f"gen3_driver:timing_log_file:={driver_log}"]
+    for item in params:
+        args += ["-p", item]
     graph = _Graph(args, _env(domain), tmp / "lockstep.log")
     try:
         if not graph.wait_up(90.0):
@@ -287,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--offline-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the offline run")
     parser.add_argument("--json", type=Path, default=None, help="default: <out>/bench.json")
     parser.add_argument("--out", type=Path, default=None, help="default: runs/bench-<time>/")
+    parser.add_argument("-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                        help="a parameter for bringup (repeatable), e.g. qp_controller:qp_solver:=daqp")
     parser.add_argument("--min-rate-hz", type=float, default=0.0,
                         help="exit 1 when the joint-state rate is below this (CI: a gross regression)")
     return parser
@@ -304,10 +311,11 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
             tmp = Path(tmp)
             print(f"bench: realtime, {args.seconds:g} s ...", file=sys.stderr, flush=True)
-            results["realtime"] = run_realtime(args.seconds, args.warmup, args.composed, args.transport, tmp, domain)
+            results["realtime"] = run_realtime(args.seconds, args.warmup, args.composed, args.transport, tmp,
+                                               domain, args.param)
             if args.lockstep_seconds > 0:
                 print(f"bench: lockstep, {args.lockstep_seconds:g} simulated s ...", file=sys.stderr, flush=True)
-                results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport)
+                results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport, args.param)
             if args.offline_seconds > 0:
                 print(f"bench: offline, {args.offline_seconds:g} simulated s per solver ...", file=sys.stderr, flush=True)
                 results["offline"] = run_offline(args.offline_seconds)

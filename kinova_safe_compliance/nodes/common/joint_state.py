@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import math
+from array import array as pyarray
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -34,15 +34,17 @@ class JointStateIO:
         Raises:
             JointStateError: wrong names, a field of the wrong length, or a non-finite value.
         """
-        if list(msg.name) != self.joints:
+        if msg.name != self.joints and list(msg.name) != self.joints:
             raise JointStateError(f"joint names must be {self.joints}, got {list(msg.name)}")
         out = []
         for field in fields:
             values = getattr(msg, field)
             if len(values) != self.n:
                 raise JointStateError(f"{field} must have {self.n} values, got {len(values)}")
-            array = np.asarray(values, dtype=float)
-            if not np.all(np.isfinite(array)):
+            # A received message holds array('d'): read through the buffer, no per-element copy.
+            array = np.frombuffer(values, dtype=float).copy() if isinstance(values, pyarray) \
+                else np.asarray(values, dtype=float)
+            if not np.isfinite(array).all():
                 raise JointStateError(f"{field} has a non-finite value: {list(values)}")
             out.append(array)
         return out
@@ -60,8 +62,15 @@ class JointStateIO:
         for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
             if values is None:
                 continue
-            values = [float(x) for x in values]
-            if len(values) != self.n or not all(math.isfinite(x) for x in values):
-                raise JointStateError(f"refusing to publish {field} = {values}")
-            setattr(msg, field, values)
+            values = np.asarray(values, dtype=float)
+            if values.shape != (self.n,) or not np.isfinite(values).all():
+                raise JointStateError(f"refusing to publish {field} = {values.tolist()}")
+            # array('d') passes the message's setter without its per-element checks.
+            setattr(msg, field, _as_array(values))
         return msg
+
+
+def _as_array(values: np.ndarray) -> pyarray:
+    out = pyarray("d")
+    out.frombytes(values.tobytes())
+    return out
