@@ -8,6 +8,11 @@ must reproduce the recorded τ̂e bit for bit, and the script writes ``bags/mani
 (counts, the replay check, RMSEs of τ̂e and r against the simulation's true external torque),
 which test/bags/test_committed_bags.py checks against the bags.
 
+``table1_trial`` is trial 0 of the table1 experiment itself: ``experiments.table1.run`` with one
+trial and the settings of config/experiments.yaml; what that run reported for the trial (its
+scores: RMSE of the residual-only and the fused force, ...) is kept next to the bag in
+``bags/table1_trial.results.json``, and the test recomputes it from the bag.
+
 Usage: scripts/record_bags [--only NAME ...] [--out DIR]   (DIR default: bags/; existing bags of
 the same name are replaced only once the new one is complete).
 """
@@ -33,7 +38,11 @@ from kinova_safe_compliance.bags.replay import (
     estimator_parameters,
     replay_estimator,
 )
+from kinova_safe_compliance.experiments import table1
+from kinova_safe_compliance.experiments.context import ExperimentContext
 from kinova_safe_compliance.experiments.processes import RosEnvironment, default_domain_id
+from kinova_safe_compliance.experiments.report import write_json
+from kinova_safe_compliance.experiments.settings import load_settings
 from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,25 +50,21 @@ JS, WRENCH, TAU = "/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/
 R, EE, CMD = "/torque_estimator/residual", "/torque_estimator/ee_wrench", "/gen3/joint_command"
 TRUTH, FT_TRUTH = "/sim/external_torque", "/sim/ft_wrench"
 
-# Table I pose and compliant controller: the values of config/experiments.yaml's table1 section.
-TABLE1_Q0 = [0.0, 0.7, 3.14159265, -1.8, 0.0, 1.6, 1.57079633]
+# A compliant controller (γ = 1, a soft pose task), and the Fig. 2 pose: the tool face up, so a
+# dropped weight lands on the F/T sensor.
 COMPLIANT = {"tasks.ee_pose.gamma": 1.0, "tasks.posture.gamma": 1.0,
              "tasks.ee_pose.stiffness": [25.0] * 6, "tasks.ee_pose.damping": [10.0] * 6}
-# Fig. 2 pose: the tool face up, so a dropped weight lands on the F/T sensor.
 FIG2_Q0 = [0.0, 0.0, 3.14159265, -1.6, 0.0, 1.6, 1.57079633]
+TABLE1_RESULTS = "table1_trial.results.json"  # next to the bag: what the experiment reported
 
 BAGS = {
     "table1_trial": dict(
-        what="Table I-like trial: 1.25 kg payload at the tool from t = 0, position hold for 1 s (the residual "
-             "settles, K_I = 10), then torque mode with a fully compliant controller (gamma = 1, pose stiffness "
-             "25 1/s^2): the arm falls under the payload for 1 s. Shows tau_hat_e (fused) against r (residual "
-             "alone) and the true external torque.",
-        scenario=[{"t": 0.0, "action": "attach_payload", "mass": 1.25},
-                  {"t": 1.0, "action": "start_torque_mode"},
-                  {"t": 2.0, "action": "end"}],
-        parameters={"gen3_driver": {"initial_position": TABLE1_Q0, "seed": 1},
-                    "torque_estimator": {"residual_gain": 10.0}, "qp_controller": COMPLIANT},
-        topics=[JS, WRENCH, TAU, R, EE, TRUTH, FT_TRUTH]),
+        experiment="table1",
+        what="Table I trial 0 of the table1 experiment (scripts/reproduce table1, config/experiments.yaml): torque "
+             "offsets calibrated and a 1.25 kg payload attached at t = 0, position hold for 1 s (the residual "
+             "settles, K_I = 10), then torque mode with the compliant controller of the table1 settings (gamma 1, "
+             "pose stiffness 100 1/s^2): the arm falls under the payload; scored over the 1 s fall window. The "
+             "experiment's scores of this trial are in table1_trial.results.json."),
     "impact_ki_0.5": dict(
         what="Fig. 2 left: a 1.25 kg weight dropped from 0.1 m onto the tool (sensor) at t = 0.5 s, arm held in "
              "position mode, K_I = 0.5: the residual is far too slow for the impact; the fused estimate follows "
@@ -178,12 +183,40 @@ def summarize(bag: Path) -> dict:
     return out
 
 
+def _experiment_trial(name: str, spec: dict, tmp: Path, runner: _CompressedRunner) -> tuple[Path, dict, dict]:
+    """Run trial 0 of ``spec['experiment']`` through the experiment's own ``run`` (one trial).
+
+    Returns:
+        (its bag, the spec completed with the trial's scenario, parameters and topics, what the
+        experiment reported for the trial: its settings and the trial's row of results.json).
+    """
+    settings, run = load_settings(spec["experiment"], trials=1)
+    trial = table1.plan_trial(settings, 0)
+    ctx = ExperimentContext(spec["experiment"], settings, {**run, "keep_bags": "all"}, tmp / "run", runner,
+                            progress=False)
+    results, _ = table1.run(ctx)
+    if results["failed"]:
+        raise SystemExit(f"record_bags: {name}: the {spec['experiment']} trial failed: {results['failed']}")
+    reported = {"experiment": spec["experiment"], "trial": trial.name, "bag": name,
+                "made_by": f"scripts/record_bags: kinova_safe_compliance.experiments.{spec['experiment']}.run, "
+                           "one trial, settings of config/experiments.yaml",
+                "settings": settings, "per_trial": results["per_trial"][0],
+                "ratio_fused_to_residual": results["ratio_fused_to_residual"]}
+    spec = {**spec, "scenario": list(trial.scenario), "parameters": trial.parameters, "topics": list(trial.topics)}
+    # The bag of the attempt that succeeded: the trial's own directory, or attempt_<k>/ after a retry.
+    bags = sorted(ctx.trial_dir(trial.name).glob("**/bag/metadata.yaml"), key=lambda p: len(p.parts))
+    return bags[-1].parent, spec, reported
+
+
 def record(name: str, spec: dict, out_dir: Path, runner: _CompressedRunner, domain: int) -> dict:
+    if "experiment" in spec:  # the trial's scenario and parameters come from the experiment's settings
+        settings, _ = load_settings(spec["experiment"], trials=1)
+        planned = table1.plan_trial(settings, 0)
+        spec = {**spec, "scenario": list(planned.scenario), "parameters": planned.parameters}
     runner.custom = {"bag": name, "made_by": "scripts/record_bags", "scenario": yaml.safe_dump(spec["scenario"],
                      default_flow_style=True).strip(), "parameters": yaml.safe_dump(spec["parameters"],
                      default_flow_style=True).strip()}
-    trial = Trial(name, tuple(spec["scenario"]), spec["parameters"], tuple(spec["topics"]))
-    done, switch_log = threading.Event(), {}
+    done, switch_log, reported = threading.Event(), {}, None
     thread = None
     if "switch" in spec:
         thread = threading.Thread(target=_switch_gamma, args=(domain, spec["switch"], done, switch_log), daemon=True)
@@ -191,28 +224,36 @@ def record(name: str, spec: dict, out_dir: Path, runner: _CompressedRunner, doma
     with tempfile.TemporaryDirectory(prefix=f"record_{name}_") as tmp:
         start = time.monotonic()
         try:
-            result = runner.run(trial, Path(tmp))
+            if "experiment" in spec:
+                bag, spec, reported = _experiment_trial(name, spec, Path(tmp), runner)
+            else:
+                trial = Trial(name, tuple(spec["scenario"]), spec["parameters"], tuple(spec["topics"]))
+                bag = runner.run(trial, Path(tmp)).bag
         finally:
             done.set()
             if thread is not None:
                 thread.join(timeout=10)
         wall = time.monotonic() - start
         params = estimator_parameters(None, {"sync_timeout_s": 0.5, **spec["parameters"].get("torque_estimator", {})})
-        report = compare_with_recorded(result.bag, replay_estimator(result.bag, params))[TAU]
+        report = compare_with_recorded(bag, replay_estimator(bag, params))[TAU]
         if not report["identical"] == report["recorded"] == report["replayed"]:
             raise SystemExit(f"record_bags: {name}: the offline replay does not reproduce the recorded τ̂e: {report}")
         target = out_dir / name
         staged = out_dir / f".{name}.new"
         shutil.rmtree(staged, ignore_errors=True)
-        shutil.copytree(result.bag, staged)
+        shutil.copytree(bag, staged)
         shutil.rmtree(target, ignore_errors=True)
         staged.rename(target)
+    if reported is not None:
+        write_json(out_dir / TABLE1_RESULTS, reported)
     entry = {"what": spec["what"], "scenario": spec["scenario"], "parameters": spec["parameters"],
              "topics": spec["topics"], "wall_time_s": round(wall, 1),
              "size_bytes": sum(p.stat().st_size for p in target.iterdir()),
              "replay_bit_for_bit": f"{report['identical']} of {report['recorded']} {TAU} messages",
              "estimator_fingerprint": estimator_fingerprint(),
              **summarize(target)}
+    if reported is not None:
+        entry["experiment_results"] = TABLE1_RESULTS
     if "switch" in spec:
         entry["switch"] = {**spec["switch"], **switch_log}
         if not switch_log.get("successful"):

@@ -11,20 +11,20 @@ rosbag2_bagfile_information:
       0.3, force: [0.0,\n      15.0, 0.0], t: 1.8}, {action: end, t: 2.5}]"
     writer: kinova_safe_compliance
   duration:
-    nanoseconds: 28837906940
+    nanoseconds: 15166396161
   files:
   - duration:
-      nanoseconds: 28837906940
+      nanoseconds: 15166396161
     message_count: 12500
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797132754307063690
+      nanoseconds_since_epoch: 1797141423920571978
   message_count: 12500
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797132754307063690
+    nanoseconds_since_epoch: 1797141423920571978
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 2500

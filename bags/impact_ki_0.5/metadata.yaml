@@ -10,20 +10,20 @@ rosbag2_bagfile_information:
       t: 2.0}]'
     writer: kinova_safe_compliance
   duration:
-    nanoseconds: 20832962649
+    nanoseconds: 14246705012
   files:
   - duration:
-      nanoseconds: 20832962649
+      nanoseconds: 14246705012
     message_count: 14000
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797132692636054870
+      nanoseconds_since_epoch: 1797141372040875556
   message_count: 14000
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797132692636054870
+    nanoseconds_since_epoch: 1797141372040875556
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 2000

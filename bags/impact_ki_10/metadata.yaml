@@ -10,20 +10,20 @@ rosbag2_bagfile_information:
       t: 2.0}]'
     writer: kinova_safe_compliance
   duration:
-    nanoseconds: 20393263145
+    nanoseconds: 15003966510
   files:
   - duration:
-      nanoseconds: 20393263145
+      nanoseconds: 15003966510
     message_count: 14000
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797132723330748920
+      nanoseconds_since_epoch: 1797141397750053027
   message_count: 14000
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797132723330748920
+    nanoseconds_since_epoch: 1797141397750053027
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 2000

@@ -13,20 +13,20 @@ rosbag2_bagfile_information:
       0.1, mass: 1.25,\n    t: 0.4}, {action: end, t: 1.6}]"
     writer: kinova_safe_compliance
   duration:
-    nanoseconds: 18459758032
+    nanoseconds: 11626151762
   files:
   - duration:
-      nanoseconds: 18459758032
-    message_count: 8909
+      nanoseconds: 11626151762
+    message_count: 8558
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797132790097259208
-  message_count: 8909
+      nanoseconds_since_epoch: 1797141447513370216
+  message_count: 8558
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797132790097259208
+    nanoseconds_since_epoch: 1797141447513370216
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1600
@@ -144,7 +144,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 909
+  - message_count: 558
     topic_metadata:
       name: /qp_controller/status
       offered_qos_profiles:

@@ -202,6 +202,8 @@ def iter_messages(path: str | Path, topics=None, expected_types: dict | None = N
             if topic in wanted and available[topic] != msgtype:
                 raise BagError(f"{path}: {topic} has type {available[topic]}, expected {msgtype}")
         connections = [c for c in reader.connections if c.topic in wanted]
+        if not connections:  # no topic asked for (rosbags would read every connection's id)
+            return
         read = dict.fromkeys((c.id for c in connections), 0)
         try:
             for connection, timestamp, raw in reader.messages(connections=connections):

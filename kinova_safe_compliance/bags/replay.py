@@ -28,7 +28,9 @@ import yaml
 
 from kinova_safe_compliance.bags.cdr import (
     JointStateEncoder,
+    Stamp,
     WrenchEncoder,
+    decode_batch,
     decode_joint_state,
     decode_wrench,
 )
@@ -50,7 +52,8 @@ from kinova_safe_compliance.estimation.pipeline import (
 from kinova_safe_compliance.estimation.validation import EstimationError, check_dt, check_gain
 
 __all__ = ["ESTIMATOR_INPUTS", "ESTIMATOR_OUTPUTS", "EstimatorReplay", "ReplayResult", "compare_with_recorded",
-           "estimator_fingerprint", "estimator_parameters", "is_lockstep", "replay_estimator", "write_bag", "write_npz"]
+           "estimator_fingerprint", "estimator_parameters", "is_lockstep", "read_inputs", "replay_estimator",
+           "write_bag", "write_npz"]
 
 NODE = "torque_estimator"
 JOINT_STATES, WRENCH = "/gen3/joint_states", "/ft_sensor/wrench"
@@ -124,28 +127,51 @@ def estimator_parameters(config: str | Path | None = None, overrides: dict | Non
     return values
 
 
-def is_lockstep(path: str | Path, probe: int = 2000) -> bool:
+def read_inputs(path: str | Path) -> list:
+    """The estimator's input messages of a bag, (topic, type, bag timestamp [ns], CDR bytes), in
+    the bag's order: its joint states, and its wrenches if it has any (else residual only).
+
+    Raises:
+        BagError: a missing, truncated or corrupt bag, no joint states, or an input topic of the
+            wrong type.
+    """
+    topics = [JOINT_STATES] + ([WRENCH] if WRENCH in bag_topics(path) else [])
+    return list(iter_messages(path, topics, ESTIMATOR_INPUTS))
+
+
+def is_lockstep(path: str | Path, probe: int = 2000, messages: list | None = None) -> bool:
     """True if the bag's wrenches are stamped like its joint states (a lockstep run).
 
     Looks at up to ``probe`` joint states: lockstep if at least 90 % of them have a wrench stamped
     the same (within the pipeline's 1 µs). Realtime stamps are two clocks' reading times and
-    practically never coincide.
+    practically never coincide. ``messages``: the bag's inputs if already read (:func:`read_inputs`).
     """
-    js, wrenches = [], set()
-    topics = [t for t in ESTIMATOR_INPUTS if t in bag_topics(path)]
-    for topic, msgtype, _, raw in iter_messages(path, topics, ESTIMATOR_INPUTS):
-        decode = decode_joint_state if topic == JOINT_STATES else decode_wrench
-        stamp = _stamp_ns(decode(raw, f"{path}: {topic}").header.stamp)
-        if topic == JOINT_STATES:
-            js.append(stamp)
-        else:
-            wrenches.add(stamp // MATCH_TOLERANCE_NS)
-        if len(js) >= probe:
+    raws: dict[str, list] = {topic: [] for topic in ESTIMATOR_INPUTS}
+    if messages is None:
+        topics = [t for t in ESTIMATOR_INPUTS if t in bag_topics(path)]
+        messages = iter_messages(path, topics, ESTIMATOR_INPUTS)
+    for topic, msgtype, _, raw in messages:
+        if topic in raws:
+            raws[topic].append(raw)
+        if len(raws[JOINT_STATES]) >= probe:
             break
-    if not js or not wrenches:
+    js, wrenches = (_stamps_ns(raws[topic], kind, f"{path}: {topic}")
+                    for topic, kind in ((JOINT_STATES, "joint_state"), (WRENCH, "wrench")))
+    if not js.size or not wrenches.size:
         return False
-    hits = sum(any(s // MATCH_TOLERANCE_NS + d in wrenches for d in (-1, 0, 1)) for s in js)
-    return hits >= 0.9 * len(js)
+    wrenches = set((wrenches // MATCH_TOLERANCE_NS).tolist())
+    hits = sum(any(s + d in wrenches for d in (-1, 0, 1)) for s in (js // MATCH_TOLERANCE_NS).tolist())
+    return hits >= 0.9 * js.size
+
+
+def _stamps_ns(raws: list, kind: str, where: str) -> np.ndarray:
+    """Header stamps [ns] of JointState or WrenchStamped messages (BagError on garbage)."""
+    batch = decode_batch(raws, kind)
+    stamps = batch.sec * _NS + batch.nanosec
+    decode = decode_joint_state if kind == "joint_state" else decode_wrench
+    for k in np.flatnonzero(~batch.fast).tolist():
+        stamps[k] = _stamp_ns(decode(raws[k], where).header.stamp)
+    return stamps
 
 
 # --- the replay -----------------------------------------------------------------------------
@@ -194,7 +220,12 @@ class EstimatorReplay:
         params: the torque_estimator's parameters (see :func:`estimator_parameters`).
         outputs: output topics to serialise (default: all four); arrays are always kept, except
             ``ee_wrench`` (NaN) when ``/torque_estimator/ee_wrench`` is not asked for: it is
-            then not computed (its SVD is a third of the replay's time).
+            then not computed.
+
+    Speed: :meth:`feed_all` reads the inputs with a few array operations for the whole bag
+    (:func:`~kinova_safe_compliance.bags.cdr.decode_batch`), and :meth:`finish` checks and
+    serialises the outputs the same way, so that per sample only the pipeline runs in Python.
+    A message the batch cannot read goes through :meth:`feed`, one by one, with the node's checks.
     """
 
     def __init__(self, params: dict, outputs=tuple(ESTIMATOR_OUTPUTS)):
@@ -213,8 +244,6 @@ class EstimatorReplay:
                                           equivalent_wrench=EE_WRENCH in self.outputs)
         self._now_ns = 0
         self._rows: list[tuple] = []
-        self.messages: dict[str, list] = {topic: [] for topic in self.outputs}
-        self.records: list[tuple[int, str, bytes]] = []
 
     def feed(self, topic: str, msgtype: str, timestamp_ns: int, raw: bytes) -> None:
         """One bag message (an input topic; others are ignored)."""
@@ -240,65 +269,136 @@ class EstimatorReplay:
                 return
             self.pipeline.add_wrench(_stamp_ns(msg.header.stamp), wrench, now)
 
+    def feed_all(self, messages: list, progress: Callable[[int], None] | None = None) -> None:
+        """Every message of a bag, (topic, type, bag timestamp [ns], CDR bytes), in order.
+
+        The same as :meth:`feed` for each, with the decoding and the node's checks done first for
+        all of them at once: the same values, and the same rejections, as one by one.
+        """
+        rows = {topic: reader([m[3] for m in messages if m[0] == topic])
+                for topic, reader in ((JOINT_STATES, self._joint_state_rows), (WRENCH, self._wrench_rows))}
+        taken = dict.fromkeys(ESTIMATOR_INPUTS, 0)
+        add_joint_state, add_wrench = self.pipeline.add_joint_state, self.pipeline.add_wrench
+        for i, (topic, msgtype, timestamp, raw) in enumerate(messages):
+            if progress is not None and i % 1000 == 0:
+                progress(i)
+            if topic not in ESTIMATOR_INPUTS:
+                continue
+            row = rows[topic][taken[topic]]
+            taken[topic] += 1
+            if row is None:  # not read in the batch: one by one, as the node would
+                self.feed(topic, msgtype, timestamp, raw)
+            elif topic == JOINT_STATES:
+                self._now_ns = timestamp
+                stamp_ns, q, v, tau, stamp = row
+                add_joint_state(stamp_ns, q, v, tau, timestamp / _NS, stamp)
+            else:
+                self._now_ns = timestamp
+                add_wrench(row[0], row[1], timestamp / _NS)
+
+    def _joint_state_rows(self, raws: list) -> list:
+        """Per joint state (stamp [ns], q, q̇, τ, stamp), or None where :meth:`feed` must decide:
+        rows whose layout the node's ``JointStateIO.read`` accepts (checked on the layout's
+        first message: names and lengths are the layout's) and whose values are all finite."""
+        batch = decode_batch(raws, "joint_state")
+        accepted = batch.fast.copy()
+        for index in np.unique(batch.template[batch.fast]).tolist():
+            try:
+                self._io.read(decode_joint_state(raws[index]))
+            except self._io_error:
+                accepted &= batch.template != index
+        accepted &= np.isfinite(np.hstack(batch.values)).all(axis=1)
+        # Iterating over the (n, 7) arrays gives their rows as views, cheaper than indexing each.
+        return [(sec * _NS + nanosec, q, v, tau, Stamp(sec, nanosec)) if ok else None
+                for ok, sec, nanosec, q, v, tau in zip(accepted.tolist(), batch.sec.tolist(), batch.nanosec.tolist(),
+                                                        *batch.values)]
+
+    def _wrench_rows(self, raws: list) -> list:
+        """Per wrench (stamp [ns], (f, m)), or None where :meth:`feed` must decide: rows whose
+        layout :func:`check_wrench` accepts (its frame_id) and whose values are all finite."""
+        batch = decode_batch(raws, "wrench")
+        accepted = batch.fast.copy()
+        for index in np.unique(batch.template[batch.fast]).tolist():
+            if decode_wrench(raws[index]).header.frame_id != self.frame:
+                accepted &= batch.template != index
+        (wrenches,) = batch.values
+        accepted &= np.isfinite(wrenches).all(axis=1)
+        return [(stamp_ns, wrench) if ok else None
+                for ok, stamp_ns, wrench in zip(accepted.tolist(), (batch.sec * _NS + batch.nanosec).tolist(), wrenches)]
+
     def finish(self) -> ReplayResult:
         """Process what is still held (the bag has ended) and return everything."""
         self.pipeline.flush()
-        rows = self._rows
-        n = len(rows)
+        rows, n = self._rows, len(self._rows)
 
         def col(i, width=None, dtype=float):
-            if width is None:
-                return np.array([row[i] for row in rows], dtype=dtype)
-            return np.array([row[i] for row in rows], dtype=dtype).reshape(n, width)
+            values = np.array([row[i] for row in rows], dtype=dtype)
+            return values if width is None else values.reshape(n, width)
 
-        return ReplayResult(
+        result = ReplayResult(
             recv_ns=col(0, dtype=np.int64), stamp_ns=col(1, dtype=np.int64), tau_ext=col(2, 7), r=col(3, 7),
             tau_filtered=col(4, 7), tau_sensor=col(5, 7), ee_wrench=col(6, 6), sensor_used=col(7, dtype=bool),
             wrench_stamp_ns=col(8, dtype=np.int64), matched=col(9, dtype=bool),
-            counters=dataclasses.asdict(self.pipeline.counters), params=dict(self.params),
-            messages=self.messages, records=self.records)
+            counters={}, params=dict(self.params), messages={}, records=[])
+        result.messages, result.records = self._serialise(result, [row[10] for row in rows])
+        result.counters = dataclasses.asdict(self.pipeline.counters)
+        return result
 
     # --- outputs, as the node publishes them -----------------------------------------------
 
     def _emit(self, p: Processed) -> None:
         out = p.out
-        ee = p.ee if p.ee is not None else _NO_EE
         self._rows.append((self._now_ns, p.sample.stamp_ns, out.tau_ext, out.r, out.tau_filtered, out.tau_sensor,
-                           ee, out.sensor_used, -1 if p.wrench_stamp_ns is None else p.wrench_stamp_ns,
-                           p.matched))
-        stamp = p.sample.stamp
-        for topic, values in ((EXTERNAL_TORQUE, out.tau_ext), (RESIDUAL, out.r), (FT_FILTERED, out.tau_filtered)):
-            if not np.all(np.isfinite(values)):  # the node never publishes a non-finite torque
-                self.pipeline.counters.outputs_refused += 1
-                continue
-            if topic in self.messages:
-                self._record(topic, self._joint_encoder.encode(stamp, values))
-        if p.ee is None:
-            return
-        if not np.all(np.isfinite(p.ee)):
-            self.pipeline.counters.outputs_refused += 1
-            return
-        if EE_WRENCH in self.messages:
-            self._record(EE_WRENCH, self._wrench_encoder.encode(stamp, p.ee))
+                           _NO_EE if p.ee is None else p.ee, out.sensor_used,
+                           -1 if p.wrench_stamp_ns is None else p.wrench_stamp_ns, p.matched, p.sample.stamp))
 
-    def _record(self, topic: str, data: bytes) -> None:
-        self.messages[topic].append((self._now_ns, data))
-        self.records.append((self._now_ns, topic, data))
+    def _serialise(self, result: ReplayResult, stamps: list) -> tuple[dict, list]:
+        """The messages the node would publish for the rows, per topic and in publication order.
+
+        Per row, τ̂e, r, τ_filtered and the equivalent wrench (when computed), each only if
+        finite: the node never publishes a non-finite value and counts it as refused.
+        """
+        sec = np.array([s.sec for s in stamps], dtype=np.int64)
+        nanosec = np.array([s.nanosec for s in stamps], dtype=np.int64)
+        series = [(EXTERNAL_TORQUE, result.tau_ext, self._joint_encoder), (RESIDUAL, result.r, self._joint_encoder),
+                  (FT_FILTERED, result.tau_filtered, self._joint_encoder)]
+        if EE_WRENCH in self.outputs:  # computed only then
+            series.append((EE_WRENCH, result.ee_wrench, self._wrench_encoder))
+        encoded, order = {}, []
+        for topic, values, encoder in series:
+            finite = np.isfinite(values).all(axis=1)
+            self.pipeline.counters.outputs_refused += int(np.count_nonzero(~finite))
+            data = encoder.encode_many(sec, nanosec, values) if topic in self.outputs else None
+            encoded[topic] = (finite.tolist(), data)
+            order.append(topic)
+        messages: dict[str, list] = {topic: [] for topic in self.outputs}
+        records: list[tuple[int, str, bytes]] = []
+        recv = result.recv_ns.tolist()
+        for k in range(len(recv)):
+            for topic in order:
+                finite, data = encoded[topic]
+                if finite[k] and data is not None:
+                    messages[topic].append((recv[k], data[k]))
+                    records.append((recv[k], topic, data[k]))
+        return messages, records
 
 
 def replay_estimator(path: str | Path, params: dict, outputs=tuple(ESTIMATOR_OUTPUTS),
-                     progress: Callable[[int], None] | None = None) -> ReplayResult:
+                     progress: Callable[[int], None] | None = None, messages: list | None = None) -> ReplayResult:
     """Run a bag's joint states and wrenches through the estimator (see the module docstring).
+
+    Args:
+        path: the bag.
+        params: the torque_estimator's parameters (:func:`estimator_parameters`).
+        outputs: the output topics to serialise.
+        progress: called with the number of messages fed, every 1000.
+        messages: the bag's inputs if already read (:func:`read_inputs`), else they are read.
 
     Raises:
         BagError: a missing, truncated or corrupt bag, an input topic missing or of the wrong type.
     """
     replay = EstimatorReplay(params, outputs)
-    topics = [JOINT_STATES] + ([WRENCH] if WRENCH in bag_topics(path) else [])  # no sensor: residual only
-    for i, (topic, msgtype, timestamp, raw) in enumerate(iter_messages(path, topics, ESTIMATOR_INPUTS)):
-        replay.feed(topic, msgtype, timestamp, raw)
-        if progress is not None and i % 1000 == 0:
-            progress(i)
+    replay.feed_all(read_inputs(path) if messages is None else messages, progress)
     return replay.finish()
 
 

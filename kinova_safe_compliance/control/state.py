@@ -21,8 +21,10 @@ class ControlState:
     """Per-tick state of the QP motion generator.
 
     Args:
-        dynamics: the Gen3 model; the state owns it (do not call its ``compute`` elsewhere).
-            Default: a fresh :class:`Gen3Dynamics`.
+        dynamics: the Gen3 model. Default: a fresh :class:`Gen3Dynamics`. It may be shared
+            with an estimator in the same process that sees the same joint states (its terms
+            at a given (q, q̇) are then computed once); any other ``compute`` on it between
+            :meth:`update` and this tick's frame queries would change their kinematics.
         dt: control period T_c [s] > 0; the default λ_v and λ_θ are 1/T_c.
         use_external_torque: if False, τ̂e is treated as 0 everywhere (torque equation (10) and
             the γ_k terms of (24)): the "without" row of the paper's Table II.
@@ -119,7 +121,7 @@ class ControlState:
                 raise InvalidControlState(
                     "ControlState: call update(q, v, tau_ext) before queries")
             value = query(frame) if kind == "pose" else query(frame, reference)
-            value.flags.writeable = False  # shared by every task this tick
+            value.setflags(write=False)  # shared by every task this tick
             self._frames[key] = value
         return value
 

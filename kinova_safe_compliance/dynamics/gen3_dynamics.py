@@ -12,9 +12,9 @@ is link-side and the armature is added here, in one visible place.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -34,9 +34,10 @@ class DynamicsError(KinovaSafeComplianceError):
     """A dynamics query with a bad frame, reference frame or state."""
 
 
-@dataclasses.dataclass(frozen=True)
-class DynamicsTerms:
+class DynamicsTerms(NamedTuple):
     """The joint-space terms at one state (q, q̇). Units: N.m, kg.m^2, N.m.s.
+
+    A named tuple: made at every control tick, it costs half of a frozen dataclass.
 
     Attributes:
         M_link: link-side inertia M(q) [kg.m^2], without armature.
@@ -85,9 +86,8 @@ class Gen3Dynamics:
         self.data = self.model.createData()
         self._frame_ids = {name: self.model.getFrameId(name) for name in FRAMES}
         self._zeros = np.zeros(self.model.nv)
-        self._lower = np.tril(np.ones((self.model.nv, self.model.nv), dtype=bool), -1)
         self._armature_matrix = np.diag(self.armature)
-        self._q = None
+        self._q = self._key = self._terms = None
 
     @property
     def nv(self) -> int:
@@ -96,8 +96,12 @@ class Gen3Dynamics:
     def compute(self, q, v) -> DynamicsTerms:
         """Compute every joint-space term and the frame kinematics at (q [rad], q̇ [rad/s]).
 
-        Every array of the result is new (a caller may keep a tick's terms). Speed: six
-        Pinocchio calls of about 1 µs each; the numpy work around them is kept to one
+        Every array of the result is new. Asked again at the same (q, q̇), bit for bit, with no
+        other state in between, it returns the same terms object without recomputing: an
+        estimator and a controller that share one model in one process (and see the same joint
+        state) pay for one computation, so a caller must not modify the arrays in place (none
+        does; marking them read-only would cost ~3 µs a call). Speed: six Pinocchio calls of
+        about 1 µs each, which return new arrays; the numpy work around them is kept to one
         operation per term, because on 7x7 arrays each call costs about 1 µs of overhead.
 
         Raises:
@@ -105,23 +109,27 @@ class Gen3Dynamics:
         """
         q = self._check("q", q)
         v = self._check("v", v)
+        key = (q.tobytes(), v.tobytes())
+        if key == self._key:
+            return self._terms
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self._zeros)  # a = 0: frame accel = J̇ q̇
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        upper = pin.crba(model, data, q)  # crba fills the upper triangle only
-        M = np.where(self._lower, upper.T, upper)  # a new, exactly symmetric array
-        C = pin.computeCoriolisMatrix(model, data, q, v).copy()
-        g = pin.computeGeneralizedGravity(model, data, q).copy()
-        self._q = q
-        return DynamicsTerms(
+        # The WORLD convention fills the whole matrix, exactly symmetric (LOCAL: the upper half).
+        M = pin.crba(model, data, q, pin.Convention.WORLD)
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        terms = DynamicsTerms(
             M_link=M, M_motor=M + self._armature_matrix, C=C, Cv=C.dot(v), CTv=v.dot(C), g=g,
             p=M.dot(v),
         )
+        self._q, self._key, self._terms = q, key, terms
+        return terms
 
     def frame_pose(self, frame: str) -> np.ndarray:
         """Homogeneous transform ⁰T_frame (4x4, [m]) at the last computed q."""
-        return self.data.oMf[self._frame_id(frame)].homogeneous.copy()
+        return self.data.oMf[self._frame_id(frame)].homogeneous  # a new array (Pinocchio 4)
 
     def frame_rotation(self, frame: str) -> np.ndarray:
         """⁰R_frame (3x3), the rotation of :meth:`frame_pose`, at the last computed q."""
@@ -134,7 +142,7 @@ class Gen3Dynamics:
         mj_jacSite/mj_jacBody return); ``"local"``: the frame's own axes.
         """
         return pin.getFrameJacobian(self.model, self.data, self._frame_id(frame),
-                                    self._reference(reference)).copy()
+                                    self._reference(reference))  # a new array (Pinocchio 4)
 
     def frame_jacobian_dot_v(self, frame: str, reference: str = "world") -> np.ndarray:
         """J̇ q̇ (6, [m/s^2; rad/s^2]): the frame's classical acceleration when q̈ = 0."""

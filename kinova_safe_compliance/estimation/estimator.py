@@ -20,22 +20,23 @@ through the sensors and the sensor is used from the first sample, including acro
 
 from __future__ import annotations
 
-import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
 from kinova_safe_compliance.description import FRAMES
-from kinova_safe_compliance.estimation.fusion import ComplementaryFilter, fuse
+from kinova_safe_compliance.estimation.fusion import ComplementaryFilter
 from kinova_safe_compliance.estimation.residual import MomentumResidual
 from kinova_safe_compliance.estimation.sensor_torque import sensor_joint_torque
-from kinova_safe_compliance.estimation.validation import EstimationError, check_gain, check_vector
+from kinova_safe_compliance.estimation.validation import EstimationError, check_gain, check_vector, is_finite
 
 __all__ = ["EstimatorOutput", "ExternalTorqueEstimator"]
 
 
-@dataclasses.dataclass(frozen=True)
-class EstimatorOutput:
+class EstimatorOutput(NamedTuple):
     """One tick of the estimator. Arrays are indexed joint_1..joint_7, in [N.m].
+
+    A named tuple: built every sample, it costs half of a frozen dataclass.
 
     Attributes:
         tau_ext: τ̂e = r + τ_filtered (eq. (7)); with the sensor off τ_filtered decays, leaving r.
@@ -135,21 +136,32 @@ class ExternalTorqueEstimator:
         Raises:
             EstimationError: on a non-finite or wrongly sized input; the state is then unchanged.
         """
-        nv = self.dynamics.nv
-        q, v = check_vector("q [rad]", q, nv), check_vector("v [rad/s]", v, nv)
-        tau = check_vector("tau_measured [N.m]", tau_measured, nv)
+        q, v, tau = self._check_inputs(q, v, tau_measured)
         terms = self.dynamics.compute(q, v)
         if wrenches is None:
-            tau_sensor = np.zeros(nv)
+            tau_sensor = np.zeros(self.dynamics.nv)
         else:
             tau_sensor = sensor_joint_torque(self.dynamics, self.sensor_frames, wrenches)
         first = not self._residual.started
         # τ was checked above and the terms are fresh arrays of the dynamics: no second check.
         r = self._residual.advance(tau, terms.p, terms.CTv, terms.g)
         used = self._use_ft and wrenches is not None
-        tau_filtered = self._filter.update(self._filter_input(used, first, tau_sensor))
-        return EstimatorOutput(tau_ext=fuse(r, tau_filtered), r=r, tau_filtered=tau_filtered,
+        tau_filtered = self._filter.advance(self._filter_input(used, first, tau_sensor))
+        return EstimatorOutput(tau_ext=r + tau_filtered, r=r, tau_filtered=tau_filtered,
                                tau_sensor=tau_sensor, sensor_used=used)
+
+    def _check_inputs(self, q, v, tau_measured):
+        """(q, q̇, τ) as checked float arrays: one conversion and one test for the three, and
+        the per-vector checks (their messages) only when that fails."""
+        nv = self.dynamics.nv
+        try:
+            stacked = np.array((q, v, tau_measured), dtype=float)
+        except (TypeError, ValueError):
+            stacked = None
+        if stacked is not None and stacked.shape == (3, nv) and is_finite(stacked.ravel()):
+            return stacked[0], stacked[1], stacked[2]
+        return (check_vector("q [rad]", q, nv), check_vector("v [rad/s]", v, nv),
+                check_vector("tau_measured [N.m]", tau_measured, nv))
 
     def _filter_input(self, used: bool, first: bool, tau_sensor: np.ndarray):
         if not used:

@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinova_safe_compliance.estimation.validation import GainStage, check_gain, check_vector
+from kinova_safe_compliance.estimation.validation import (
+    EstimationError, GainStage, check_gain, check_vector, is_finite)
 
 __all__ = ["ComplementaryFilter", "fuse"]
 
@@ -106,12 +107,25 @@ class ComplementaryFilter(GainStage):
         Raises:
             EstimationError: if tau_sensor is not nv finite values; the state is then unchanged.
         """
+        if tau_sensor is not None:
+            tau_sensor = check_vector("tau_sensor [N.m]", tau_sensor, self._nv)
+        return self.advance(tau_sensor)
+
+    def advance(self, tau_sensor: np.ndarray | None) -> np.ndarray:
+        """:meth:`update` for an input the caller made (nv floats, not modified afterwards), as
+        the estimator does with its Jᵀ F; only its finiteness is checked (an overflow).
+
+        Raises:
+            EstimationError: if tau_sensor is not finite; the state is then unchanged.
+        """
         if tau_sensor is None:
             if self._input is None:
                 return self._out.copy()
             x = self._input
+        elif not is_finite(tau_sensor):
+            raise EstimationError(f"tau_sensor [N.m] must be finite, got {tau_sensor.tolist()}")
         else:
-            x = check_vector("tau_sensor [N.m]", tau_sensor, self._nv)
+            x = tau_sensor
         if self._input is None:
             # Sample 0 mirrors the residual's r_0 = 0: l_0 = 0, so (8) is exact from k = 0.
             self._low = np.zeros(self._nv)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -86,9 +86,8 @@ class Counters:
     outputs_refused: int = 0        # outputs not published because non-finite or core errors
 
 
-@dataclasses.dataclass(frozen=True)
-class Sample:
-    """A valid joint state held until it may be processed."""
+class Sample(NamedTuple):
+    """A valid joint state held until it may be processed (a named tuple: one per sample)."""
 
     stamp: object   # the caller's stamp object (builtin_interfaces/Time), copied to every output
     stamp_ns: int
@@ -98,9 +97,8 @@ class Sample:
     arrival: float  # ``now`` when it arrived [s]
 
 
-@dataclasses.dataclass(frozen=True)
-class Processed:
-    """One joint state turned into τ̂e: what the node publishes.
+class Processed(NamedTuple):
+    """One joint state turned into τ̂e: what the node publishes (a named tuple: one per sample).
 
     Attributes:
         sample: the joint state.

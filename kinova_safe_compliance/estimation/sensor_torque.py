@@ -7,23 +7,25 @@ its origin at the frame and the base axes, so the wrench is rotated, not moved:
 
     F⁰ = (R f, R m),   τ = J⁰(q)ᵀ F⁰,   R = ⁰R_frame.
 
-(The same as J_localᵀ F with the frame's "local" Jacobian, since J_local = diag(Rᵀ, Rᵀ) J⁰.)
-Every function reads the kinematics of the last ``Gen3Dynamics.compute(q, v)``.
+This equals J_localᵀ F with the frame's "local" Jacobian, since J_local = diag(Rᵀ, Rᵀ) J⁰, which
+is how it is computed: one Jacobian and one product, no rotation. Every function reads the
+kinematics of the last ``Gen3Dynamics.compute(q, v)``.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from kinova_safe_compliance.estimation.validation import EstimationError, check_vector
 
 __all__ = ["equivalent_wrench", "sensor_joint_torque", "wrench_to_joint_torque"]
 
 _REFERENCES = ("world", "local")
-
-
-def _rotation(dyn, frame: str) -> np.ndarray:
-    return dyn.frame_rotation(frame)
+# (J Jᵀ)⁻¹ J τ is used when the estimated 1-norm condition of J's Cholesky factor (≈ cond J) is
+# below 1/this: the normal equations then lose at most ~cond(J)² ε ≈ 1e-8 relative. Closer to a
+# singularity, the SVD pseudo-inverse (with its rcond cut-off) takes over.
+_CHOLESKY_RCOND = 1e-4
 
 
 def wrench_to_joint_torque(dyn, frame: str, wrench) -> np.ndarray:
@@ -39,9 +41,7 @@ def wrench_to_joint_torque(dyn, frame: str, wrench) -> np.ndarray:
         DynamicsError: on an unknown frame or before ``compute``.
     """
     F = check_vector(f"wrench at {frame!r} [N, N.m]", wrench, 6)
-    R = _rotation(dyn, frame)
-    J = dyn.frame_jacobian(frame, reference="world")
-    return J.T @ np.concatenate([R @ F[:3], R @ F[3:]])
+    return dyn.frame_jacobian(frame, reference="local").T.dot(F)
 
 
 def sensor_joint_torque(dyn, frames, wrenches) -> np.ndarray:
@@ -56,8 +56,10 @@ def sensor_joint_torque(dyn, frames, wrenches) -> np.ndarray:
         raise EstimationError(
             f"expected {len(frames)} wrench(es), one per sensor frame {frames}, "
             f"got {len(wrenches)}")
-    tau = np.zeros(dyn.nv)
-    for frame, wrench in zip(frames, wrenches):
+    if not frames:
+        return np.zeros(dyn.nv)
+    tau = wrench_to_joint_torque(dyn, frames[0], wrenches[0])  # a new array: summed into in place
+    for frame, wrench in zip(frames[1:], wrenches[1:]):
         tau += wrench_to_joint_torque(dyn, frame, wrench)
     return tau
 
@@ -72,6 +74,11 @@ def equivalent_wrench(dyn, frame: str, tau, reference: str = "local",
     the least-squares F minimising ‖Jᵀ F − τ‖; on the 7-DoF Gen3 away from singularities J has full
     row rank 6, so τ = Jᵀ F₀ gives back F₀ exactly and the part of τ outside range(Jᵀ) (torque no
     wrench at this frame can produce) is dropped.
+
+    With J of full row rank, (Jᵀ)⁺ = (J Jᵀ)⁻¹ J: a 6x6 Cholesky solve, several times cheaper
+    than the SVD of ``numpy.linalg.pinv`` (it runs once per estimator sample). Near a
+    singularity (J's condition estimated above 1e4) the SVD is used, with ``rcond``. J is taken
+    in the axes of ``reference``, which gives F in those axes directly.
 
     Args:
         dyn: a ``Gen3Dynamics`` on which ``compute(q, v)`` has been called this tick.
@@ -88,9 +95,8 @@ def equivalent_wrench(dyn, frame: str, tau, reference: str = "local",
         raise EstimationError(
             f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
     tau = check_vector("tau [N.m]", tau, dyn.nv)
-    J = dyn.frame_jacobian(frame, reference="world")
-    F = np.linalg.pinv(J.T, rcond=rcond) @ tau
-    if reference == "local":
-        R = _rotation(dyn, frame)
-        F = np.concatenate([R.T @ F[:3], R.T @ F[3:]])
-    return F
+    J = dyn.frame_jacobian(frame, reference=reference)
+    factor, F, info = lapack.dposv(J.dot(J.T), J.dot(tau))
+    if info == 0 and lapack.dtrcon(factor)[0] > _CHOLESKY_RCOND:
+        return F
+    return np.linalg.pinv(J.T, rcond=rcond).dot(tau)

@@ -58,6 +58,7 @@ def _offline(args) -> int:
         compare_with_recorded,
         estimator_parameters,
         is_lockstep,
+        read_inputs,
         replay_estimator,
         write_bag,
         write_npz,
@@ -76,15 +77,17 @@ def _offline(args) -> int:
                         ("sync_timeout_s", args.sync_timeout)):
         if value is not None:
             overrides[name] = value
+    total = time.perf_counter()
+    messages = read_inputs(args.bag)  # once, for the mode probe and the replay
     mode = args.mode
     if mode == "auto":
-        mode = "lockstep" if is_lockstep(args.bag) else "realtime"
+        mode = "lockstep" if is_lockstep(args.bag, messages=messages) else "realtime"
     if "sync_timeout_s" not in overrides:
         from kinova_safe_compliance.tools.bringup import mode_overrides  # the value bringup gives the node
         overrides["sync_timeout_s"] = mode_overrides(mode)["torque_estimator"]["sync_timeout_s"]
     params = estimator_parameters(args.config, overrides)
     start, cpu = time.perf_counter(), time.process_time()
-    result = replay_estimator(args.bag, params, outputs=args.outputs)
+    result = replay_estimator(args.bag, params, outputs=args.outputs, messages=messages)
     elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     span = (result.stamp_ns[-1] - result.stamp_ns[0]) / _NS + params["dt"] if len(result) else 0.0
     if out.suffix == ".npz":
@@ -93,11 +96,13 @@ def _offline(args) -> int:
         write_bag(result, out, storage=args.storage,
                   custom_data={"made_by": f"bag_replay offline {args.bag}", "mode": mode,
                                **{f"param.{k}": repr(v) for k, v in params.items()}})
+    total = time.perf_counter() - total
     c = result.counters
     print(f"bag_replay: {mode} bag, {c['joint_states']} joint states and {c['wrenches']} wrenches "
           f"-> {len(result)} estimates ({c['sync_matched']} paired by stamp, {c['sync_missed']} not, "
           f"{c['joint_states_rejected']} joint states rejected) in {elapsed:.2f} s ({cpu:.2f} s CPU): "
-          f"{span / max(elapsed, 1e-9):.1f}x real time ({span / max(cpu, 1e-9):.1f}x on CPU time)", flush=True)
+          f"{span / max(elapsed, 1e-9):.1f}x real time ({span / max(cpu, 1e-9):.1f}x on CPU time); "
+          f"{total:.2f} s in all (reading, mode probe, replay, writing): {span / max(total, 1e-9):.1f}x", flush=True)
     print(f"bag_replay: wrote {out}", flush=True)
     if args.compare:
         report = compare_with_recorded(args.bag, result)
@@ -264,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="of an output bag")
     off.add_argument("--outputs", nargs="+", default=list(ESTIMATOR_OUTPUTS), choices=list(ESTIMATOR_OUTPUTS),
                      metavar="TOPIC", help="output topics to write (default: all four; without "
-                     "/torque_estimator/ee_wrench its pseudo-inverse is skipped, a third faster)")
+                     "/torque_estimator/ee_wrench its pseudo-inverse is not computed)")
     off.add_argument("--config", type=Path, default=None,
                      help="torque_estimator params file (default: the package's config/torque_estimator.yaml)")
     off.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",

@@ -133,3 +133,54 @@ def test_compare_reports_a_difference(lockstep_bag, tmp_path):
     report = compare_with_recorded(lockstep_bag, replay_estimator(
         lockstep_bag, estimator_parameters(None, {"sync_timeout_s": 0.5, "residual_gain": 20.0})))
     assert report["/torque_estimator/external_torque"]["max_abs_diff"] > 1e-3
+
+
+def test_batch_feeding_equals_feeding_one_by_one(bagkit, tmp_path):
+    """feed_all decodes and checks every message at once; it must decide exactly as feed() does message by
+    message: the same outputs bit for bit and the same rejections, counted the same."""
+    from kinova_safe_compliance.bags import BagWriter, iter_messages, qos_profile
+    from kinova_safe_compliance.bags.replay import EstimatorReplay
+
+    writer = BagWriter(tmp_path / "odd")
+    for topic, msgtype in (("/gen3/joint_states", "sensor_msgs/msg/JointState"),
+                           ("/ft_sensor/wrench", "geometry_msgs/msg/WrenchStamped")):
+        writer.add_topic(topic, msgtype, qos_profile("best_effort"))
+    rng = np.random.default_rng(2)
+    q0 = np.array([0.0, 0.3, 3.1, -2.2, 0.0, 1.0, 1.6])
+    names = [f"joint_{i}" for i in range(1, 8)]
+    for k in range(300):
+        tau, w = rng.normal(size=7), rng.normal(size=6)
+        js_names, frame = names, "ft_frame"
+        if k == 50:
+            js_names = names[::-1]  # rejected: wrong names
+        if k == 60:
+            tau[2] = np.nan  # rejected: non-finite
+        if k == 70:
+            frame = "tool"  # wrench rejected: wrong frame
+        if k == 80:
+            w[4] = np.inf  # wrench rejected: non-finite
+        stamp = k - 1 if k == 90 else k  # a duplicate stamp: rejected
+        t = 1_000_000_000 + k * 1_000_000
+        writer.write("/ft_sensor/wrench", t, bagkit.wrench_cdr(k, w, frame=frame))
+        writer.write("/gen3/joint_states", t + 1, bagkit.joint_state_cdr(stamp, q0 + 0.01 * k, np.full(7, 0.1), tau,
+                                                                      names=js_names))
+    bag = writer.close()
+    params = estimator_parameters(None, {"sync_timeout_s": 0.5})
+    messages = list(iter_messages(bag))
+    one_by_one, batch = EstimatorReplay(params), EstimatorReplay(params)
+    for message in messages:
+        one_by_one.feed(*message)
+    batch.feed_all(messages)
+    a, b = one_by_one.finish(), batch.finish()
+    assert a.counters == b.counters
+    assert a.counters["joint_states_rejected"] == 3 and a.counters["wrenches_rejected"] == 2, a.counters
+    for field in ("recv_ns", "stamp_ns", "tau_ext", "r", "tau_filtered", "tau_sensor", "ee_wrench", "sensor_used",
+                  "wrench_stamp_ns", "matched"):
+        assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+    assert a.records == b.records and a.messages == b.messages
+
+
+def test_compare_on_a_bag_without_outputs_says_so(synthetic_bag, tmp_path):
+    proc = run(["offline", synthetic_bag, "-o", tmp_path / "out.npz", "--compare"])
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    assert "the bag has no recorded /torque_estimator outputs" in proc.stderr and "Traceback" not in proc.stderr

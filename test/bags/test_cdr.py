@@ -13,6 +13,7 @@ from kinova_safe_compliance.bags.cdr import (
     JointStateEncoder,
     Stamp,
     WrenchEncoder,
+    decode_batch,
     decode_joint_state,
     decode_wrench,
 )
@@ -66,3 +67,65 @@ def test_garbage_is_a_bag_error():
             decode_joint_state(raw)
         with pytest.raises(BagError, match="cannot decode"):
             decode_wrench(raw[:12])
+
+
+def _rclpy_joint_state(k, names=NAMES, n=7, frame=""):
+    msg = JointState(name=list(names), position=[0.1 * k + i for i in range(n)],
+                     velocity=[-0.2 * k - i for i in range(n)], effort=[1e-3 * k * i for i in range(n)])
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = k // 1000, (k % 1000) * 1_000_000 + 7, frame
+    return bytes(serialize_message(msg))
+
+
+def _rclpy_wrench(k, frame="ft_frame"):
+    w = WrenchStamped()
+    w.header.stamp.sec, w.header.stamp.nanosec, w.header.frame_id = k, 3 * k, frame
+    w.wrench.force.x, w.wrench.torque.z = float(k), -1.0 / (k + 1)
+    return bytes(serialize_message(w))
+
+
+def test_batch_decoding_gives_what_one_by_one_gives():
+    """Rows of the batch are the one-by-one decoder's values bit for bit; odd ones are left out."""
+    js = [_rclpy_joint_state(k) for k in range(50)]
+    js[10] = _rclpy_joint_state(10, names=NAMES[::-1])       # other names: same length, other strings
+    js[20] = _rclpy_joint_state(20, n=6, names=NAMES[:6])    # another length, fewer values per field
+    js[30] = b"\x00\x01\x00\x00\xff\xff\xff\x7f"              # garbage
+    js[40] = _rclpy_joint_state(40, frame="other")
+    batch = decode_batch(js, "joint_state")
+    for k, raw in enumerate(js):
+        if k == 30:
+            assert not batch.fast[k]
+            continue
+        one = decode_joint_state(raw)
+        if not batch.fast[k]:
+            continue
+        assert (batch.sec[k], batch.nanosec[k]) == one.header.stamp
+        assert decode_joint_state(js[batch.template[k]]).name == one.name
+        assert decode_joint_state(js[batch.template[k]]).header.frame_id == one.header.frame_id
+        for column, field in zip(batch.values, ("position", "velocity", "effort")):
+            assert column[k].tobytes() == getattr(one, field).tobytes()
+    # Message 0 is the template of its length: 10 and 40 differ from it in strings, 20 in the number of
+    # values (the common length's count wins), 30 is garbage; those are left to one-by-one decoding.
+    assert batch.fast.sum() == 46 and not batch.fast[[10, 20, 30, 40]].any()
+    assert set(batch.template[batch.fast].tolist()) == {0}
+    wrenches = [_rclpy_wrench(k) for k in range(20)] + [_rclpy_wrench(3, frame="tool")]
+    batch = decode_batch(wrenches, "wrench")
+    for k, raw in enumerate(wrenches[:20]):
+        one = decode_wrench(raw)
+        f, m = one.wrench.force, one.wrench.torque
+        assert batch.fast[k] and batch.values[0][k].tolist() == [f.x, f.y, f.z, m.x, m.y, m.z]
+        assert (batch.sec[k], batch.nanosec[k]) == one.header.stamp
+    assert not batch.fast[20]  # another frame_id: another string
+    assert decode_batch([], "wrench").fast.shape == (0,)
+
+
+def test_batch_encoding_writes_what_encode_writes():
+    rng = np.random.default_rng(4)
+    sec, nanosec = np.array([0, 5, 1_790_000_000]), np.array([0, 999_999_999, 123])
+    js, ws = JointStateEncoder(NAMES), WrenchEncoder("ft_frame")
+    efforts, wrenches = rng.normal(size=(3, 7)), rng.normal(size=(3, 6))
+    assert js.encode_many(sec, nanosec, efforts) == [js.encode(Stamp(int(s), int(n)), e)
+                                                      for s, n, e in zip(sec, nanosec, efforts)]
+    assert ws.encode_many(sec, nanosec, wrenches) == [ws.encode(Stamp(int(s), int(n)), w)
+                                                      for s, n, w in zip(sec, nanosec, wrenches)]
+    with pytest.raises(BagError):
+        js.encode_many(sec, nanosec, np.zeros((3, 6)))

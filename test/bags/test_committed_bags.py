@@ -9,6 +9,7 @@ the bit-for-bit check.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +84,8 @@ def test_what_the_bags_show():
         t1 = MANIFEST["table1_trial"]
         assert t1["rmse_tau_hat_e_vs_truth_Nm"] < t1["rmse_residual_vs_truth_Nm"]
         q = read_bag(BAGS / "table1_trial", ["/gen3/joint_states"])["/gen3/joint_states"].values["position"]
-        assert abs(q[-1, 1] - q[999, 1]) > 0.1  # joint 2 moved: the arm fell after the switch at 1 s
+        moved = np.abs(q[-1] - q[999])  # since the switch to torque mode at 1 s: the arm fell
+        assert moved[5] > 0.3 and moved[3] > 0.05, moved  # mostly about the wrist (joint 6) and elbow (joint 4)
     if "velocity_limit" in MANIFEST:  # the QP velocity limit (30 % of 80 / 70 deg/s) holds
         limit = np.radians([24.0] * 4 + [21.0] * 3)
         v = np.array(MANIFEST["velocity_limit"]["max_abs_joint_velocity_rad_s"])
@@ -91,3 +93,24 @@ def test_what_the_bags_show():
         assert np.max(v / limit) > 0.5  # and the drop drove a joint toward it
     if "gamma_switch" in MANIFEST:
         assert MANIFEST["gamma_switch"]["switch"]["successful"] is True
+
+
+def test_table1_scores_recomputed_from_the_bag_match_what_the_experiment_reported():
+    """table1_trial is trial 0 of the table1 experiment; scripts/record_bags kept what the experiment reported
+    for it (results.json's row) next to the bag. The experiment's own loading and scoring, run on the
+    committed bag with the stored settings, give those numbers again."""
+    from kinova_safe_compliance.dynamics import Gen3Dynamics
+    from kinova_safe_compliance.experiments.signals import load_estimator_record
+    from kinova_safe_compliance.experiments.table1 import score_record
+
+    path = BAGS / MANIFEST["table1_trial"]["experiment_results"]
+    stored = json.loads(path.read_text())
+    reported = stored["per_trial"]
+    metrics, _ = score_record(load_estimator_record(BAGS / stored["bag"]), stored["settings"], Gen3Dynamics())
+    for key in ("rmse_residual", "rmse_fused"):  # Table I's two columns [N]
+        assert metrics[key] == pytest.approx(reported[key], rel=1e-9, abs=1e-12), key
+    shared = [key for key in metrics if key in reported]
+    assert len(shared) >= 10, shared
+    for key in shared:
+        assert metrics[key] == pytest.approx(reported[key], rel=1e-9, abs=1e-12), key
+    assert reported["rmse_fused"] < reported["rmse_residual"]  # the trial shows what Table I shows

@@ -111,3 +111,27 @@ def test_rejections(dyn):
     with pytest.raises(EstimationError) as err:
         equivalent_wrench(dyn, "ft_frame", np.zeros(7), reference="base")
     assert str(err.value) == "unknown reference 'base'; choose one of world, local"
+
+
+def test_cholesky_pseudo_inverse_equals_the_svd_one(dyn):
+    """(J Jᵀ)⁻¹ J τ, the fast path, against numpy's SVD pinv away from singularities (both references)."""
+    rng = np.random.default_rng(11)
+    for q, _ in random_states(20, 12):
+        dyn.compute(q, np.zeros(7))
+        tau = rng.normal(scale=5.0, size=7)
+        for reference in ("local", "world"):
+            J = dyn.frame_jacobian("ft_frame", reference)
+            expected = np.linalg.pinv(J.T, rcond=1e-10) @ tau
+            np.testing.assert_allclose(equivalent_wrench(dyn, "ft_frame", tau, reference=reference), expected,
+                                       rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def test_near_a_singularity_the_svd_takes_over(dyn):
+    """Straight up with the wrist aligned, the tool Jacobian loses rank: the SVD pseudo-inverse (with its
+    cut-off) is used, and gives numpy's answer exactly."""
+    q = np.zeros(7)  # joints 1, 3, 5, 7 share the vertical axis
+    dyn.compute(q, np.zeros(7))
+    J = dyn.frame_jacobian("ft_frame", "local")
+    assert np.linalg.svd(J, compute_uv=False)[-1] < 1e-12
+    tau = np.arange(1.0, 8.0)
+    assert equivalent_wrench(dyn, "ft_frame", tau).tobytes() == (np.linalg.pinv(J.T, rcond=1e-10).dot(tau)).tobytes()

@@ -129,3 +129,25 @@ def test_bad_queries_raise_with_the_valid_choices():
         dyn.compute(np.full(7, np.nan), np.zeros(7))
     with pytest.raises(DynamicsError, match="v must be 7 finite values"):
         dyn.compute(np.zeros(7), np.zeros(6))
+
+
+def test_the_same_state_again_is_not_recomputed_and_another_is():
+    """compute() at the (q, q̇) it computed last returns those terms; any other state is computed afresh, and
+    coming back to the first gives its terms again bit for bit (what an estimator and a controller sharing one
+    model rely on)."""
+    rng = np.random.default_rng(3)
+    dyn, fresh = Gen3Dynamics(), Gen3Dynamics()
+    (qa, va), (qb, vb) = [(rng.uniform(-2, 2, 7), rng.normal(size=7)) for _ in range(2)]
+    first = dyn.compute(qa, va)
+    assert dyn.compute(qa.copy(), list(va)) is first
+    jacobian = dyn.frame_jacobian("tool")
+    other = dyn.compute(qa, vb)  # same q, another q̇
+    assert other is not first and not np.array_equal(other.CTv, first.CTv)
+    dyn.compute(qb, vb)
+    again = dyn.compute(qa, va)
+    assert again is not first
+    for name in ("M_link", "M_motor", "C", "Cv", "CTv", "g", "p"):
+        assert getattr(again, name).tobytes() == getattr(first, name).tobytes() == \
+            getattr(fresh.compute(qa, va), name).tobytes(), name
+    assert dyn.frame_jacobian("tool").tobytes() == jacobian.tobytes()
+    np.testing.assert_array_equal(first.M_link, first.M_link.T)  # the full matrix, exactly symmetric

@@ -29,10 +29,14 @@ class TorqueLimit(Constraint):
     def __init__(self, fraction: float = 1.0):
         self.fraction = as_scalar("TorqueLimit", "fraction", fraction, 0.0, 1.0,
                                   ConstraintDefinitionError, open_low=True)
+        self._limit = (None, None, None)  # (spec, fraction, fraction · τ_max), kept between ticks
 
     def compute_qp_inequalities(self, state) -> Inequalities:
         """14 rows: both bounds of (9) on every joint."""
-        tau_max = self.fraction * state.spec.tau_max
+        spec, fraction, tau_max = self._limit
+        if spec is not state.spec or fraction != self.fraction:
+            tau_max = self.fraction * state.spec.tau_max
+            self._limit = (state.spec, self.fraction, tau_max)
         b, M = state.bias_torque(), state.terms.M_motor
         # Inequalities.two_sided(M, −τ_max − b, τ_max − b), written with fewer array calls
         return Inequalities(np.concatenate((M, -M)), np.concatenate((tau_max - b, tau_max + b)))

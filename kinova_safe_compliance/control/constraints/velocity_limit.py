@@ -34,11 +34,15 @@ class VelocityLimit(Constraint):
         self.gain = None if gain is None else as_scalar(
             "VelocityLimit", "gain", gain, 0.0, np.inf, ConstraintDefinitionError, open_low=True)
         self._G = None  # [I; −I], built once
+        self._limit = (None, None, None)  # (spec, fraction, fraction · q̇_max), kept between ticks
 
     def compute_qp_inequalities(self, state) -> Inequalities:
         """14 rows: both bounds of (12) on every joint."""
         lam = 1.0 / state.dt if self.gain is None else self.gain
-        v_lim = self.fraction * state.spec.v_max
+        spec, fraction, v_lim = self._limit
+        if spec is not state.spec or fraction != self.fraction:
+            v_lim = self.fraction * state.spec.v_max
+            self._limit = (state.spec, self.fraction, v_lim)
         if self._G is None or self._G.shape[1] != state.nv:
             eye = np.eye(state.nv)
             self._G = np.vstack([eye, -eye])

@@ -57,9 +57,12 @@ def _gain_property(name: str, doc: str, check=None, derived=None) -> property:
 
 
 def _weight_column(w: np.ndarray):
-    """2 W as a column and as a vector: the factors of H = 2 Jᵀ W J and c = 2 Jᵀ W b."""
+    """2 W as a column, as a vector and as a matrix: the factors of H = 2 Jᵀ W J and
+    c = 2 Jᵀ W b, and H itself when J = I (read-only: shared by every tick's objective)."""
     w2 = 2.0 * w
-    return (("_weight2_col", w2[:, None]), ("_weight2", w2))
+    diagonal = np.diag(w2)
+    diagonal.flags.writeable = False
+    return (("_weight2_col", w2[:, None]), ("_weight2", w2), ("_weight2_diag", diagonal))
 
 
 class Task(abc.ABC):
@@ -146,8 +149,8 @@ class Task(abc.ABC):
     def compute_qp_objective(self, state) -> Objective:
         """w_k ‖J_k q̈ʳ + b_k‖² as ½ xᵀ H x + cᵀ x: H = 2 Jᵀ W J, c = 2 Jᵀ W b (eq. (24))."""
         J, b = self.compute_residual_terms(state)
-        if self.jacobian_is_identity:  # H = 2 W, c = 2 W b
-            return Objective(H=np.diag(self._weight2), c=self._weight2 * b)
+        if self.jacobian_is_identity:  # H = 2 W (made when w_k is set), c = 2 W b
+            return Objective(H=self._weight2_diag, c=self._weight2 * b)
         WJ = self._weight2_col * J
         return Objective(H=J.T.dot(WJ), c=WJ.T.dot(b))
 
