@@ -32,6 +32,30 @@ table1:                         # paper's Table I / Fig. 3: payload on, switch t
   driver: {}                    # [-] extra gen3_driver parameters; empty: config/gen3_driver.yaml's reality gap
   estimator: {}                 # [-] extra torque_estimator parameters (residual_gain is set from above)
 
+table2:                         # paper's Table II / Fig. 4: a weight caught by the compliant arm drives joint 6 toward its QP velocity limit, with and without tau_hat_e in the QP
+  trials: 24                    # [-] trials per row, with and without (paper: 24 + 24)
+  seed: 1                       # [-] draw i (q0 perturbation, weight mass, driver seed seed + i) is shared by trial i of both rows: paired rows
+  residual_gain: 10.0           # [1/s] K_I of the estimator, as table1
+  initial_position: [0.0, 0.7, 3.14159265, -1.8, 0.0, 1.6, 1.57079633]  # [rad] table1's q0: the tool 0.51 m up, pointing 38 deg above horizontal in front of joint 6's horizontal axis, so the weight accelerates joint 6 (M^-1 tau_e ~ -41 rad/s^2 per kg) over four times more, relative to its limit, than any other joint
+  initial_position_spread: 0.1  # [rad] half-width of the uniform perturbation of each joint of q0 per draw
+  calibrate_torque_offsets: true  # [bool] Kinova's candle-pose torque-offset procedure at t = 0, as in table1
+  torque_mode_s: 1.0            # [s] start_torque_mode after 10/K_I of position hold: r settled
+  weight_s: 1.5                 # [s] the weight is caught by the tool (attach_payload), 0.5 s into compliant torque mode
+  weight_mass: 1.25             # [kg] nominal mass of the weight (paper: 1.25 kg)
+  weight_mass_spread: 0.25      # [kg] half-width of the uniform mass draw: U(1.0, 1.5) kg
+  window_s: 1.0                 # [s] scoring window from the catch: the speed peaks ~0.3 s after it, the compliant pose task has stopped the fall by ~0.8 s
+  driven_joint: 6               # [-] 1-based joint whose overrun is scored (the wrist, see initial_position)
+  velocity_limit_gain: 100.0    # [1/s] lambda_v of eq. (12) in both rows (10 control periods); at 1/T_c the excess without tau_hat_e is bounded by T_c (M^-1 tau_e)_6 / qdot+_6, ~7 % (report: "Why lambda_v")
+  check_trials: 8               # [-] draws repeated in both rows at lambda_v = 1/T_c, the qp_controller default (0: none)
+  example_trial: 0              # [-] draw whose bags (with and without) are kept
+  controller:                   # qp_controller during the trials (names as in config/qp_controller.yaml); each row adds use_external_torque and the gain
+    tasks.ee_pose.gamma: 1.0    # [1] compliant pose task: the paper's "compliant mode", the weight makes the arm fall
+    tasks.posture.gamma: 1.0    # [1] compliant posture task
+    tasks.ee_pose.stiffness: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]  # [1/s^2] table1's compliant pose task (10 rad/s)
+    tasks.ee_pose.damping: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]  # [1/s] damping ratio 0.5: with table1's critical 20 the task absorbs the weight's drive and the uncompensated wrist peaks only ~13 % past its limit; at 10 the weight drives it well past, then the damping stops it (paper Fig. 4)
+  driver: {}                    # [-] extra gen3_driver parameters; empty: config/gen3_driver.yaml's reality gap
+  estimator: {}                 # [-] extra torque_estimator parameters (residual_gain is set from above)
+
 fig2:                           # paper's Fig. 2: a weight dropped onto the sensor, K_I = 0.5 and 10
   residual_gains: [0.5, 10.0]   # [1/s] K_I of the two panels (paper: 0.5 left, 10 right)
   seed: 0                       # [-] driver seed of both runs: the same noise, bias and model error in both panels
@@ -48,6 +72,30 @@ fig2:                           # paper's Fig. 2: a weight dropped onto the sens
   controller: {}                # [-] qp_controller parameters; the arm stays in position mode (the driver's hold), so they do not act
   driver: {}                    # [-] extra gen3_driver parameters
   estimator: {}                 # [-] extra torque_estimator parameters (residual_gain is set per panel)
+
+fig5:                           # paper's Fig. 5: stiff, null-space and full compliance under a weight and pushes, one trial per set-up
+  seed: 0                       # [-] driver seed of every set-up: the same noise, bias and model error in all three
+  residual_gain: 10.0           # [1/s] K_I of the estimator
+  initial_position: [0.0, 0.7, 3.14159265, -1.8, 0.0, 1.6, 1.57079633]  # [rad] table1's q0: the arm in the x-z plane with the elbow bent, so a sideways (y) push on the elbow swivels it in the null space of the tool pose
+  calibrate_torque_offsets: true  # [bool] Kinova's candle-pose torque-offset procedure at t = 0, before the weight
+  payload_mass: 1.25            # [kg] the weight at the tool from t = 0 (the paper's 1.25 kg)
+  payload_in_full_compliance: false  # [bool] the paper removed the weight for full compliance ("it was making the robot fall"); here it would sag ~4 cm
+  torque_mode_s: 1.0            # [s] start_torque_mode after 10/K_I of position hold
+  elbow_push_body: forearm_link  # [-] body of the elbow push
+  elbow_push_force: [0.0, 15.0, 0.0]  # [N] world axes, at the body's origin: sideways, the elbow's swivel direction (the demo's push)
+  elbow_push_s: 1.5             # [s] start of the elbow push
+  elbow_push_duration_s: 2.0    # [s] long enough for the null space to yield > 0.1 rad against the joints' friction (~0.08 rad/s)
+  tool_push_force: [10.0, 0.0, 0.0]  # [N] world axes, on the tool: into the 6D task
+  tool_push_s: 4.5              # [s] start of the tool push
+  tool_push_duration_s: 1.0     # [s]
+  settle_s: 0.5                 # [s] a push's scored window runs this long past its end (the arm settles); a push whose window does not end by end_s is left out
+  end_s: 6.0                    # [s] end of each trial (10 ms later the scenario ends)
+  tool_bound_m: 0.005           # [m] acceptance: the tool moves less than this in the stiff and null-space set-ups, more in full compliance
+  stiff_joint_max_rad: 0.02     # [rad] acceptance: largest joint displacement with both tasks stiff
+  null_space_joint_min_rad: 0.1  # [rad] acceptance: smallest largest-joint displacement with null-space compliance
+  controller: {}                # [-] extra qp_controller parameters (each set-up sets the two gammas)
+  driver: {}                    # [-] extra gen3_driver parameters; empty: config/gen3_driver.yaml's reality gap
+  estimator: {}                 # [-] extra torque_estimator parameters (residual_gain is set from above)
 
 demo:                           # scripts/demo, the main job: one run of the whole graph, recorded and reported
   payload_mass: 1.25            # [kg] payload at the tool from t = 0 (the paper's weight)

@@ -11,5 +11,8 @@ module here imports rclpy: nodes and the recorder are subprocesses.
 * :mod:`.signals` — a bag as aligned arrays, joint torques as end-effector wrenches;
   :mod:`.analysis` — pure metrics (RMSE, windows, statistics).
 * :mod:`.report`, :mod:`.plots` — Markdown, ``results.json``, PNGs.
-* experiments: :mod:`.table1` (Table I / Fig. 3), :mod:`.fig2` (Fig. 2).
+* :mod:`.motion` — QP velocity limits, tool speeds and displacements, pushes (the controller
+  experiments).
+* experiments: :mod:`.table1` (Table I / Fig. 3), :mod:`.fig2` (Fig. 2), :mod:`.table2` (Table II /
+  Fig. 4), :mod:`.fig5` (Fig. 5), :mod:`.demo` (scripts/demo).
 """

@@ -24,6 +24,7 @@ from kinova_safe_compliance.experiments import plots
 from kinova_safe_compliance.experiments.analysis import rmse, window_mask
 from kinova_safe_compliance.experiments.context import node_parameters
 from kinova_safe_compliance.experiments.live_parameters import LiveChange, ParameterScheduler
+from kinova_safe_compliance.experiments.motion import push, tool_twist_norms
 from kinova_safe_compliance.experiments.report import fmt, markdown_table, reality_gap_rows
 from kinova_safe_compliance.experiments.signals import ESTIMATOR_TOPICS, load_estimator_record
 from kinova_safe_compliance.experiments.trial import Trial, TrialError
@@ -36,16 +37,14 @@ DESCRIPTION = "payload, torque mode, gamma stiff -> null-space -> full complianc
 def plan(settings: dict) -> tuple[Trial, list[LiveChange], list[tuple]]:
     """The trial, its live γ changes and its modes ((name, start, end) [s])."""
     s = settings
-    push = lambda t, body, force: {"t": t, "action": "apply_wrench", "body": body,  # noqa: E731
-                                   "force": list(force), "duration": s["push_duration_s"]}
     scenario = [
         {"t": 0.0, "action": "calibrate_torque_offsets"},  # Kinova's "Set Offset", before the payload
         {"t": 0.0, "action": "attach_payload", "mass": s["payload_mass"]},
         {"t": s["torque_mode_s"], "action": "start_torque_mode"},
-        push(s["push_stiff_s"], s["push_body"], s["push_force"]),
-        push(s["push_null_space_s"], s["push_body"], s["push_force"]),
+        push(s["push_stiff_s"], s["push_body"], s["push_force"], s["push_duration_s"]),
+        push(s["push_null_space_s"], s["push_body"], s["push_force"], s["push_duration_s"]),
         {"t": s["detach_s"], "action": "detach_payload"},
-        push(s["push_full_s"], "tool", s["tool_push_force"]),
+        push(s["push_full_s"], "tool", s["tool_push_force"], s["push_duration_s"]),
         {"t": s["drop_s"], "action": "attach_payload", "mass": s["drop_mass"]},
         {"t": s["end_s"], "action": "end"},
     ]
@@ -93,11 +92,7 @@ def _analyse(record, settings: dict, modes) -> tuple[dict, dict]:
     rmse_residual = rmse(record.r, record.tau_e, torque_mode)
     limit = settings["velocity_limit_fraction"] * spec.v_max
     ratio = np.abs(v) / limit
-    lin, ang = np.empty(len(t)), np.empty(len(t))
-    for k in range(len(t)):
-        dyn.compute(q[k], v[k])
-        twist = dyn.frame_jacobian("tool") @ v[k]
-        lin[k], ang[k] = np.linalg.norm(twist[:3]), np.linalg.norm(twist[3:])
+    lin, ang = tool_twist_norms(dyn, q, v)
     per_mode = []  # means over each mode's push: how much the tool and the joints yield to it
     starts = (settings["push_stiff_s"], settings["push_null_space_s"], settings["push_full_s"])
     speed = np.linalg.norm(v, axis=1)

@@ -2,7 +2,7 @@
 
 A module listed here exposes ``DESCRIPTION`` (one line) and ``run(ctx) -> (results, report)``
 (see :mod:`kinova_safe_compliance.experiments.context`) and has a section of the same name in
-``config/experiments.yaml``. Issue 6 adds ``table2`` and ``fig5`` here.
+``config/experiments.yaml``.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ EXPERIMENTS = {
     "table1": "kinova_safe_compliance.experiments.table1",
     "fig2": "kinova_safe_compliance.experiments.fig2",
     "demo": "kinova_safe_compliance.experiments.demo",
+    "table2": "kinova_safe_compliance.experiments.table2",
+    "fig5": "kinova_safe_compliance.experiments.fig5",
 }
 
 
