@@ -448,8 +448,8 @@ class QpControllerNode(Node):
         except (ControlError, DynamicsError) as error:
             return self._fallback(str(error))
         damper = problem.rows_of(self._constraints["joint_limit"])
-        self._tick.update(fallback=False, active=self._active_rows(problem, qdd_r),
-                          damper_rows=damper.stop - damper.start)
+        # The active rows are counted when a status is published (10-50 Hz), not every tick.
+        self._tick.update(fallback=False, solution=(problem, qdd_r), damper_rows=damper.stop - damper.start)
         return tau
 
     def _active_rows(self, problem, qdd_r: np.ndarray) -> dict:
@@ -460,7 +460,7 @@ class QpControllerNode(Node):
 
     def _fallback(self, reason: str) -> np.ndarray:
         self.counters.fallbacks += 1
-        self._tick.update(fallback=True, fallback_reason=reason, active={})
+        self._tick.update(fallback=True, fallback_reason=reason, solution=None)
         self._log("fallback", f"QP failed ({reason}): fallback torque "
                               f"({self.counters.fallbacks} so far)", error=True)
         return fallback_torque(self._state, self._applied["fallback.damping"])
@@ -549,7 +549,8 @@ class QpControllerNode(Node):
         level = (DiagnosticStatus.ERROR if fallback else
                  DiagnosticStatus.WARN if problems else DiagnosticStatus.OK)
         result = self._solver.last_result
-        active = tick.get("active", {})
+        solution = tick.get("solution")  # this tick's problem and q̈ʳ: statuses run between ticks
+        active = self._active_rows(*solution) if solution is not None else {}
         times = np.array(self.tick_times_us) if self.tick_times_us else np.zeros(1)
         values = {
             "qp_time_us": f"{tick.get('qp_time_us', 0.0):.1f}",

@@ -14,7 +14,7 @@ import numpy as np
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.status import Device, as_device
 from kinova_safe_compliance.rdt.units import (
-    DEFAULT_COUNTS_PER_UNIT, as_wrench, is_saturated, wrench_to_counts)
+    DEFAULT_COUNTS_PER_UNIT, INT32_MAX, INT32_MIN, as_wrench, counts_per_axis, is_saturated, wrench_to_counts)
 
 # Approximate Mini58 (SI-700-30) ratings [N, N, N, N·m, N·m, N·m]: Fxy 700 N and T 30 N·m as the
 # calibration name says; Fz is an assumption, kept at 1400 N so 1.1 × range × 1e6 fits int32.
@@ -66,6 +66,8 @@ class Transducer:
         self.sensor_bias = np.zeros(6) if sensor_bias is None else as_wrench(sensor_bias,
                                                                              "sensor_bias")
         self.rng = np.random.default_rng(0) if rng is None else rng
+        self._noisy = bool(np.any(self.noise_std > 0))
+        self._scale = counts_per_axis(counts_per_force, counts_per_torque)
 
     def sample(self, wrench) -> TransducerSample:
         """Read the transducer under the true ``wrench`` [N, N·m].
@@ -73,9 +75,17 @@ class Transducer:
         Raises:
             RdtError: ``wrench`` is not 6 finite numbers.
         """
-        measured = as_wrench(wrench) + self.sensor_bias
-        if np.any(self.noise_std > 0):  # no draw without noise, so the stream stays exact
-            measured = measured + self.rng.normal(0.0, self.noise_std)
-        encoded = wrench_to_counts(measured, self.counts_per_force, self.counts_per_torque)
-        saturated = encoded.clamped or is_saturated(measured, self.ranges, self.device)
-        return TransducerSample(encoded.counts, saturated)
+        # Once per simulation step: the validated factors are kept, and only the input is
+        # checked here (the general helpers re-validate everything, ~4x the cost).
+        measured = np.array(wrench, dtype=float)
+        if measured.shape != (6,) or not np.isfinite(measured).all():
+            as_wrench(wrench)  # raises with the reason
+        measured += self.sensor_bias
+        if self._noisy:  # no draw without noise, so the stream stays exact
+            measured += self.rng.normal(0.0, self.noise_std)
+        rounded = np.rint(measured * self._scale)
+        counts = np.clip(rounded, INT32_MIN, INT32_MAX)
+        clamped = bool((counts != rounded).any())
+        saturated = clamped or (bool((np.abs(measured) > self.ranges).any()) if self.device is Device.NET_FT
+                                else is_saturated(measured, self.ranges, self.device))
+        return TransducerSample(counts.astype(np.int64), saturated)

@@ -105,7 +105,7 @@ def netft_saturated(wrench, ranges) -> bool:
         wrench: ``[Fx, Fy, Fz, Tx, Ty, Tz]`` [N, N·m].
         ranges: Calibrated ranges, same order, > 0 [N, N·m].
     """
-    return bool(np.any(np.abs(as_wrench(wrench)) > _ranges(ranges)))
+    return bool((np.abs(as_wrench(wrench)) > _ranges(ranges)).any())
 
 
 def axia_out_of_range(wrench, ranges) -> bool:

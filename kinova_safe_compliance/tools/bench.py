@@ -277,8 +277,11 @@ def markdown(results: dict) -> str:
         lines += [f"Lockstep: lockstep_realtime_factor {ls['lockstep_realtime_factor']:.2f} (target ≥ 1; "
                   f"{ls['sim_seconds']:g} simulated s in {ls['wall_seconds']:.1f} s).", ""]
     if "offline" in results:
-        parts = [f"{solver} {r['offline_realtime_factor']:.1f}" for solver, r in results["offline"].items()]
-        lines += [f"Offline (cores without DDS): offline_realtime_factor {', '.join(parts)} (target ≥ 20).", ""]
+        parts = [f"{solver} {r['offline_realtime_factor']:.1f} (thread CPU time: {r['cpu_time_factor']:.1f}; "
+                 f"µs per step sim / estimator / controller {r['step_us']['sim']['median']:.0f} / "
+                 f"{r['step_us']['estimator']['median']:.0f} / {r['step_us']['controller']['median']:.0f})"
+                 for solver, r in results["offline"].items()]
+        lines += [f"Offline (cores without DDS): offline_realtime_factor {'; '.join(parts)} (target ≥ 20).", ""]
     return "\n".join(lines)
 
 

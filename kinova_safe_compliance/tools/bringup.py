@@ -224,7 +224,10 @@ def _run_composed(files, args) -> int:
             stopper = threading.Timer(args.duration, rclpy.try_shutdown)
             stopper.daemon = True
             stopper.start()
-        spin_nodes(nodes, executor)
+        # The loop serves hot subscriptions in node order: the controller first, so that the command
+        # of a step leaves before the estimator's work (in realtime it does not wait for τ̂e).
+        order = {name: i for i, name in enumerate(("qp_controller", "gen3_driver", "torque_estimator"))}
+        spin_nodes(sorted(nodes, key=lambda n: order.get(n.get_name(), len(order))), executor)
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
