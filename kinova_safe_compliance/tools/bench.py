@@ -28,6 +28,7 @@ import json
 import os
 import platform
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -137,6 +138,14 @@ def _env(domain: int) -> dict:
                 PYTHONUNBUFFERED="1")
 
 
+def _port_args() -> list[str]:
+    """A free UDP port for the simulated F/T box (RDT's 49152 may be taken by another graph)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    return ["-p", f"gen3_driver:ft_box.port:={port}", "-p", f"wrench_publisher:sensor_port:={port}"]
+
+
 def _scenario(tmp: Path, end_s: float | None) -> Path:
     lines = ["- {t: 0.0, action: attach_payload, mass: 1.25}",
              f"- {{t: {_TORQUE_MODE_S}, action: start_torque_mode}}"]
@@ -154,7 +163,7 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
     args = ["--mode", "realtime", "--transport", transport,
             "-p", f"gen3_driver:scenario_file:={_scenario(tmp, None)}",
             "-p", f"gen3_driver:timing_log_file:={driver_log}",
-            "-p", f"qp_controller:timing_log_file:={controller_log}"] + (["--composed"] if composed else [])
+            "-p", f"qp_controller:timing_log_file:={controller_log}", *_port_args()] + (["--composed"] if composed else [])
     for item in params:
         args += ["-p", item]
     graph = _Graph(args, _env(domain), tmp / "realtime.log")
@@ -191,7 +200,7 @@ def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, par
     driver_log = tmp / "driver_lockstep.npz"
     args = ["--mode", "lockstep", "--transport", transport,
             "-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
-            "-p", f"gen3_driver:timing_log_file:={driver_log}"]
+            "-p", f"gen3_driver:timing_log_file:={driver_log}", *_port_args()]
     for item in params:
         args += ["-p", item]
     graph = _Graph(args, _env(domain), tmp / "lockstep.log")

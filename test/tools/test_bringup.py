@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import time
 
 import pytest
@@ -16,7 +17,17 @@ from kinova_safe_compliance.tools.bringup import mode_overrides, transport_env
 
 from ..conftest import PYTHON
 
-BRINGUP = [PYTHON, "-m", "kinova_safe_compliance.tools.bringup"]
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bringup(*args: str) -> list[str]:
+    """The bringup command on a free F/T port (RDT's 49152 may be taken by another graph)."""
+    port = _free_port()
+    return [PYTHON, "-m", "kinova_safe_compliance.tools.bringup", *args,
+            "-p", f"gen3_driver:ft_box.port:={port}", "-p", f"wrench_publisher:sensor_port:={port}"]
 
 
 def _children(pid: int) -> list[int]:
@@ -57,7 +68,7 @@ def test_lockstep_turns_priorities_off_and_realtime_keeps_them():
 
 @pytest.mark.timeout(120)
 def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclpy_context):
-    proc = spawn(BRINGUP + ["--mode", "realtime"])
+    proc = spawn(bringup("--mode", "realtime"))
     got = _commands(rclpy_context, proc, 200)
     assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
     assert all(len(m.effort) == 7 for m in got)
@@ -75,7 +86,7 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
 def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
     log = tmp_path / "bringup.log"
     with open(log, "w") as out:
-        proc = spawn(BRINGUP + ["--mode", "realtime"], stdout=out)
+        proc = spawn(bringup("--mode", "realtime"), stdout=out)
     deadline = time.monotonic() + 60.0
     while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
         assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
@@ -92,7 +103,7 @@ def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
 
 @pytest.mark.timeout(120)
 def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rclpy_context):
-    proc = spawn(BRINGUP + ["--mode", "realtime", "--composed", "--duration", "8"])
+    proc = spawn(bringup("--mode", "realtime", "--composed", "--duration", "8"))
     got = _commands(rclpy_context, proc, 200)
     assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
     assert _children(proc.pid) == []  # no node processes: all four in bringup's
