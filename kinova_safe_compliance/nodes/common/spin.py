@@ -2,7 +2,8 @@
 
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set over every entity of every node on each
 wait (≈ 0.2 ms here), so a node answering 1000 messages a second spends most of its time there:
-the whole graph on it held 7 % of its deadlines (``scripts/bench``). :class:`FastLoop` instead
+with the whole graph on it, 7 % of the driver's ticks found a fresh command, and the driver alone
+used 96 % of a core (71 % on this loop). :class:`FastLoop` instead
 waits on the few subscriptions that carry the 1 kHz traffic with one wait set kept for the whole
 run (rclpy's low-level ``WaitSet``), takes and handles their messages itself, calls the nodes'
 own deadlines (the driver's step), and lets the executor handle everything else (parameter
