@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
 from kinova_safe_compliance.nodes.common.spin import FastLoop, run_standard
@@ -25,14 +27,24 @@ def spin_nodes(nodes, executor) -> None:
         run_standard(nodes, executor)
 
 
+def _shut_down(signum, frame) -> None:
+    rclpy.try_shutdown()
+
+
 def run_node(node_class, args=None) -> int:
     """Run one node until shutdown; returns the process exit code.
 
     A node that fails to start (for example a parameter file value out of range) logs why and
     exits with 1 instead of printing a traceback. A node's ``realtime_priority`` (if it has one)
     is applied to the whole process once the node exists, so the DDS threads get it too.
+
+    Ctrl-C and SIGTERM shut the context down (the loops see it and return) instead of raising
+    KeyboardInterrupt: raised inside a message's conversion in ``take_message`` it surfaced as a
+    pybind RuntimeError and a traceback at exit.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _shut_down)
     node = None
     code = 0
     try:
