@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +70,17 @@ def rclpy_context():
 
 
 PYTHON = sys.executable
+
+
+def processes_of_domain(domain_id: int) -> list[str]:
+    """Living processes started with this ROS_DOMAIN_ID (every node, bringup, the recorder)."""
+    marker, found = f"ROS_DOMAIN_ID={domain_id}".encode(), []
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue  # gone, or not ours to read
+        if marker in environ and "kinova_safe_compliance" in cmdline:
+            found.append(f"{entry.name}: {cmdline}")
+    return found

@@ -30,6 +30,7 @@ simulation core (see kinova_safe_compliance.sim.kortex).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -242,7 +243,7 @@ class Gen3DriverNode(Node):
         answers = _ns(msg.header.stamp) == self._awaiting_ns
         if not answers:
             self.counters["late"] += 1
-        elif self._published is not None and self._published[1] != self._published[1]:  # NaN: the first answer
+        elif self._published is not None and math.isnan(self._published[1]):  # the first answer
             self._published = (self._published[0], (time.monotonic_ns() - self._published[0]) * 1e-3)
         if not self.lockstep:
             self._newest = command

@@ -28,7 +28,6 @@ import json
 import os
 import platform
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -37,6 +36,8 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+
+from kinova_safe_compliance.experiments.processes import descendants, free_udp_port
 
 __all__ = ["main", "summarise_controller", "summarise_driver"]
 
@@ -84,22 +85,16 @@ def _cpu_ticks(pid: int) -> int | None:
     return int(fields[11]) + int(fields[12])  # utime + stime [clock ticks]
 
 
-def _children(pid: int) -> dict[int, str]:
-    """Processes whose parent is ``pid`` → the node module they run (or their command)."""
+def _node_processes(pid: int) -> dict[int, str]:
+    """The node processes under bringup ``pid`` → the node module each runs."""
     found = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
+    for child in descendants(pid):
         try:
-            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            if ppid != pid:
-                continue
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        words = [a.decode(errors="replace") for a in argv if a]
+            words = [a.decode(errors="replace") for a in Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0") if a]
+        except OSError:
+            continue  # ended meanwhile
         module = next((w.rsplit(".", 1)[1] for w in words if w.startswith("kinova_safe_compliance.nodes.")), None)
-        found[int(entry.name)] = module or " ".join(words[:2])
+        found[child] = module or " ".join(words[:2])
     return found
 
 
@@ -138,14 +133,6 @@ def _env(domain: int) -> dict:
                 PYTHONUNBUFFERED="1")
 
 
-def _port_args() -> list[str]:
-    """A free UDP port for the simulated F/T box (RDT's 49152 may be taken by another graph)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    return ["-p", f"gen3_driver:ft_box.port:={port}", "-p", f"wrench_publisher:sensor_port:={port}"]
-
-
 def _scenario(tmp: Path, end_s: float | None) -> Path:
     lines = ["- {t: 0.0, action: attach_payload, mass: 1.25}",
              f"- {{t: {_TORQUE_MODE_S}, action: start_torque_mode}}"]
@@ -156,22 +143,32 @@ def _scenario(tmp: Path, end_s: float | None) -> Path:
     return path
 
 
+def _start_graph(mode: str, log: str, transport: str, tmp: Path, domain: int, params, extra: list[str]) -> _Graph:
+    """bringup in ``mode`` on a free F/T port (RDT's 49152 may be taken by another graph) with
+    ``extra`` and the user's ``params`` (``node:name:=value``), once its graph is up."""
+    port = free_udp_port()
+    args = ["--mode", mode, "--transport", transport,
+            "-p", f"gen3_driver:ft_box.port:={port}", "-p", f"wrench_publisher:sensor_port:={port}", *extra]
+    for item in params:
+        args += ["-p", item]
+    graph = _Graph(args, _env(domain), tmp / log)
+    if not graph.wait_up(90.0):
+        graph.stop()
+        raise RuntimeError(f"the {mode} graph did not come up; log: {graph.log}")
+    return graph
+
+
 def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, tmp: Path, domain: int,
                  params: list[str] = ()) -> dict:
     """The realtime figures; see the module docstring. ``params``: extra ``node:name:=value``."""
     driver_log, controller_log = tmp / "driver.npz", tmp / "controller.npz"
-    args = ["--mode", "realtime", "--transport", transport,
-            "-p", f"gen3_driver:scenario_file:={_scenario(tmp, None)}",
-            "-p", f"gen3_driver:timing_log_file:={driver_log}",
-            "-p", f"qp_controller:timing_log_file:={controller_log}", *_port_args()] + (["--composed"] if composed else [])
-    for item in params:
-        args += ["-p", item]
-    graph = _Graph(args, _env(domain), tmp / "realtime.log")
+    graph = _start_graph("realtime", "realtime.log", transport, tmp, domain, params,
+                         ["-p", f"gen3_driver:scenario_file:={_scenario(tmp, None)}",
+                          "-p", f"gen3_driver:timing_log_file:={driver_log}",
+                          "-p", f"qp_controller:timing_log_file:={controller_log}"] + (["--composed"] if composed else []))
     try:
-        if not graph.wait_up(90.0):
-            raise RuntimeError(f"the realtime graph did not come up; log: {graph.log}")
         time.sleep(warmup)
-        pids = {graph.proc.pid: "bringup"} if composed else _children(graph.proc.pid)
+        pids = {graph.proc.pid: "bringup"} if composed else _node_processes(graph.proc.pid)
         before, start = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
         time.sleep(seconds)
         after, end = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
@@ -198,15 +195,10 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
 def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, params: list[str] = ()) -> dict:
     """Simulated seconds per wall second in lockstep, from the driver's step times."""
     driver_log = tmp / "driver_lockstep.npz"
-    args = ["--mode", "lockstep", "--transport", transport,
-            "-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
-            "-p", f"gen3_driver:timing_log_file:={driver_log}", *_port_args()]
-    for item in params:
-        args += ["-p", item]
-    graph = _Graph(args, _env(domain), tmp / "lockstep.log")
+    graph = _start_graph("lockstep", "lockstep.log", transport, tmp, domain, params,
+                         ["-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
+                          "-p", f"gen3_driver:timing_log_file:={driver_log}"])
     try:
-        if not graph.wait_up(90.0):
-            raise RuntimeError(f"the lockstep graph did not come up; log: {graph.log}")
         graph.proc.wait(timeout=60.0 + 20.0 * sim_seconds)  # the scenario's end stops it
     except subprocess.TimeoutExpired:
         raise RuntimeError(f"the lockstep run did not end; log: {graph.log}") from None

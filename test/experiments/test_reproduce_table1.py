@@ -12,9 +12,10 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+
+from ..conftest import processes_of_domain
 
 SMALL = """\
 table1:
@@ -31,20 +32,6 @@ BUDGET_S = 90.0
 def _own_domain_id() -> int:
     # conftest.py takes 1 + pid % 100; half the range away from it.
     return 1 + (os.getpid() + 50) % 100
-
-
-def _processes_of_domain(domain_id: int) -> list[str]:
-    """Living processes started with this ROS_DOMAIN_ID (every node, bringup, the recorder)."""
-    marker, found = f"ROS_DOMAIN_ID={domain_id}".encode(), []
-    for entry in Path("/proc").glob("[0-9]*"):
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue  # gone, or not ours to read
-        if marker in environ and "kinova_safe_compliance" in cmdline:
-            found.append(f"{entry.name}: {cmdline}")
-    return found
 
 
 @pytest.mark.slow
@@ -85,7 +72,7 @@ def test_table1_two_short_trials_write_a_complete_report(tmp_path):
     assert not (out / "trials" / "trial_001" / "bag").exists()
     assert (out / "trials" / "trial_001" / "scenario.yaml").is_file()
 
-    assert _processes_of_domain(domain) == []
+    assert processes_of_domain(domain) == []
 
 
 @pytest.mark.slow
@@ -110,4 +97,4 @@ def test_sigterm_stops_the_running_trial_and_its_processes(tmp_path):
             proc.kill()
     assert proc.returncode == 130, output
     assert "interrupted" in output
-    assert _processes_of_domain(domain) == []
+    assert processes_of_domain(domain) == []

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from ..conftest import processes_of_domain
+
 TABLE2 = """\
 table2:
   torque_mode_s: 0.5     # [s] r has settled to e^-5
@@ -37,20 +39,6 @@ run:
 """
 
 
-def _processes_of_domain(domain_id: int) -> list[str]:
-    """Living processes started with this ROS_DOMAIN_ID (every node, bringup, the recorder)."""
-    marker, found = f"ROS_DOMAIN_ID={domain_id}".encode(), []
-    for entry in Path("/proc").glob("[0-9]*"):
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if marker in environ and "kinova_safe_compliance" in cmdline:
-            found.append(f"{entry.name}: {cmdline}")
-    return found
-
-
 def _reproduce(tmp_path, experiment: str, config: str, domain: int, budget_s: float, *extra) -> Path:
     settings = tmp_path / "small.yaml"
     settings.write_text(config)
@@ -60,7 +48,7 @@ def _reproduce(tmp_path, experiment: str, config: str, domain: int, budget_s: fl
                           capture_output=True, text=True, timeout=budget_s)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip().splitlines()[-1] == str(out)
-    assert _processes_of_domain(domain) == []
+    assert processes_of_domain(domain) == []
     return out
 
 

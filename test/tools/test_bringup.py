@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import time
 
 import pytest
@@ -12,35 +11,17 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+from kinova_safe_compliance.experiments.processes import descendants, free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.tools.bringup import mode_overrides, transport_env
 
 from ..conftest import PYTHON
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def bringup(*args: str) -> list[str]:
     """The bringup command on a free F/T port (RDT's 49152 may be taken by another graph)."""
-    port = _free_port()
+    port = free_udp_port()
     return [PYTHON, "-m", "kinova_safe_compliance.tools.bringup", *args,
             "-p", f"gen3_driver:ft_box.port:={port}", "-p", f"wrench_publisher:sensor_port:={port}"]
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.append(int(entry))
-            except (OSError, ValueError):
-                pass
-    return out
 
 
 def _commands(rclpy_context, proc, count: int, timeout: float = 60.0) -> list[JointState]:
@@ -72,7 +53,7 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
     got = _commands(rclpy_context, proc, 200)
     assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
     assert all(len(m.effort) == 7 for m in got)
-    nodes = _children(proc.pid)
+    nodes = descendants(proc.pid)
     assert len(nodes) == 4
     os.killpg(proc.pid, signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
@@ -91,7 +72,7 @@ def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
     while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
         assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
         time.sleep(0.1)
-    nodes = _children(proc.pid)
+    nodes = descendants(proc.pid)
     victim = next(pid for pid in nodes if b"torque_estimator" in open(f"/proc/{pid}/cmdline", "rb").read())
     os.kill(victim, signal.SIGKILL)
     proc.wait(timeout=30)
@@ -106,7 +87,7 @@ def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rc
     proc = spawn(bringup("--mode", "realtime", "--composed", "--duration", "8"))
     got = _commands(rclpy_context, proc, 200)
     assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
-    assert _children(proc.pid) == []  # no node processes: all four in bringup's
+    assert descendants(proc.pid) == []  # no node processes: all four in bringup's
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     assert "composed graph up" in out and "Traceback" not in out

@@ -41,9 +41,7 @@ class JointStateIO:
             values = getattr(msg, field)
             if len(values) != self.n:
                 raise JointStateError(f"{field} must have {self.n} values, got {len(values)}")
-            # A received message holds array('d'): read through the buffer, no per-element copy.
-            array = np.frombuffer(values, dtype=float).copy() if isinstance(values, pyarray) \
-                else np.asarray(values, dtype=float)
+            array = np.array(values, dtype=float)  # array('d') of a received message: via its buffer
             if not np.isfinite(array).all():
                 raise JointStateError(f"{field} has a non-finite value: {list(values)}")
             out.append(array)

@@ -81,7 +81,6 @@ class FastLoop:
                 raise ValueError(f"hot subscription {sub.topic_name} must use hot_group('waitset'): "
                                  "the executor would take its messages too")
         self._timed = [node for node in self._nodes if callable(getattr(node, "loop_deadline", None))]
-        self.wakeups = 0  # wait returns, for the benchmark's curiosity
 
     def spin(self) -> None:
         """Loop until the context is shut down (Ctrl-C, ``try_shutdown`` by a node)."""
@@ -112,7 +111,6 @@ class FastLoop:
                 for _, _, handle in pointers:
                     wait_set.add_subscription(handle)
                 wait_set.wait(max(int((wake - now) * 1e9), 0))
-                self.wakeups += 1
                 ready = wait_set.get_ready_entities("subscription")
                 if ready:
                     self._take(pointers, ready)
