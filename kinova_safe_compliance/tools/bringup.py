@@ -165,15 +165,32 @@ def _start_graph(graph: _Graph, files, timeout_s: float) -> str | None:
 
 
 def transport_env(transport: str) -> dict:
-    """The environment of the node processes for ``--transport`` (``default`` or ``shm``)."""
+    """The environment of the node processes for ``--transport`` (``default`` or ``shm``).
+
+    ``shm`` also sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: a participant with only the
+    shared-memory transport has no UDP multicast, so under the default range (SUBNET) the nodes
+    never discover each other (measured: the graph never came up); shared memory reaches only
+    this host anyway.
+    """
     env = dict(os.environ)
     if transport == "shm":
         env["FASTDDS_BUILTIN_TRANSPORTS"] = "SHM"
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
     return env
 
 
+def _use_transport(transport: str) -> None:
+    """This process (its readiness probe, or the composed graph) on the nodes' transport."""
+    env = transport_env(transport)
+    os.environ.update(env)
+    for key in set(os.environ) - set(env):
+        del os.environ[key]
+
+
 def _run_processes(files, args) -> int:
-    graph = _Graph(transport_env(args.transport))
+    _use_transport(args.transport)
+    graph = _Graph(dict(os.environ))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -208,7 +225,7 @@ def _run_composed(files, args) -> int:
     from kinova_safe_compliance.nodes.common.main import spin_nodes
     from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
 
-    os.environ.update({k: v for k, v in transport_env(args.transport).items() if k.startswith("FASTDDS")})
+    _use_transport(args.transport)
     ros_args = ["--ros-args"] + [a for name in files for path in files[name] for a in ("--params-file", path)]
     rclpy.init(args=ros_args)
     executor, nodes = SingleThreadedExecutor(), []

@@ -15,7 +15,7 @@ from kinova_safe_compliance.experiments.processes import descendants, free_udp_p
 from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.tools.bringup import mode_overrides, transport_env
 
-from ..conftest import PYTHON
+from ..conftest import PYTHON, ros_environment
 
 def bringup(*args: str) -> list[str]:
     """The bringup command on a free F/T port (RDT's 49152 may be taken by another graph)."""
@@ -44,6 +44,7 @@ def test_lockstep_turns_priorities_off_and_realtime_keeps_them():
     assert all(values["realtime_priority"] == 0 for values in lockstep.values())
     assert all("realtime_priority" not in values for values in realtime.values())  # config's
     assert transport_env("shm")["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM"
+    assert transport_env("shm")["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert transport_env("default").get("FASTDDS_BUILTIN_TRANSPORTS") == os.environ.get("FASTDDS_BUILTIN_TRANSPORTS")
 
 
@@ -63,15 +64,33 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
     assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
 
 
+def _wait_for_graph_up(proc, log, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
+        assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
+        time.sleep(0.1)
+
+
+@pytest.mark.timeout(120)
+def test_shared_memory_graph_comes_up_from_a_shell_without_a_discovery_range(spawn, tmp_path):
+    # A plain shell has no ROS_AUTOMATIC_DISCOVERY_RANGE: SHM-only participants then never found
+    # each other under the default SUBNET range. The domain id alone keeps this run apart.
+    env = ros_environment()
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    log = tmp_path / "bringup.log"
+    with open(log, "w") as out:
+        proc = spawn(bringup("--mode", "realtime", "--ready-timeout", "30"), stdout=out, env=env)
+    _wait_for_graph_up(proc, log)
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=30) == 0, log.read_text()
+
+
 @pytest.mark.timeout(120)
 def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
     log = tmp_path / "bringup.log"
     with open(log, "w") as out:
         proc = spawn(bringup("--mode", "realtime"), stdout=out)
-    deadline = time.monotonic() + 60.0
-    while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
-        assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
-        time.sleep(0.1)
+    _wait_for_graph_up(proc, log)
     nodes = descendants(proc.pid)
     victim = next(pid for pid in nodes if b"torque_estimator" in open(f"/proc/{pid}/cmdline", "rb").read())
     os.kill(victim, signal.SIGKILL)
