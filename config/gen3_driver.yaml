@@ -12,7 +12,7 @@ gen3_driver:
     lockstep_wait_for_ft_client: true  # lockstep start gate: wait for an RDT client of the simulated box
     status_rate_hz: 50.0  # [Hz] rate of /gen3/status
     scenario_file: ""  # YAML list of timed simulation actions (kinova_safe_compliance.sim.schedule); empty = none
-    publish_ground_truth: true  # publish /sim/external_torque and /sim/ft_wrench every step
+    publish_ground_truth: true  # publish /sim/external_torque and /sim/ft_wrench every step (while subscribed)
     ft_box:
       enabled: true  # host the simulated ATI Net F/T box (RDT over UDP) fed with the simulated wrench
       address: 127.0.0.1  # IP address the simulated box binds

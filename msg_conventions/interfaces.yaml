@@ -12,6 +12,9 @@
 # Wrenches are the wrench the ENVIRONMENT applies ON the robot, expressed in header.frame_id, with
 # the moment taken about that frame's origin (so tau_sensor = J_l^T F_l, eq. (2) of the paper).
 # Stamps: simulation time in lockstep (the driver publishes /clock), wall time in realtime.
+# Topics with no subscriber in the graph (subscribers: [], analysis and /sim/ ground truth) are
+# published only while something subscribes, then at their full rate; the 1 kHz topics travel
+# as CDR bytes written and read by kinova_safe_compliance.nodes.common (the same wire format).
 
 version: 1
 
@@ -246,7 +249,7 @@ nodes:
       scenario_file: {type: string, default: "", read_only: true,
                    description: "YAML list of timed simulation actions applied at exact simulation times (kinova_safe_compliance.sim.schedule); empty = none"}
       publish_ground_truth: {type: bool, default: true, read_only: true,
-                   description: "publish /sim/external_torque and /sim/ft_wrench every step"}
+                   description: "publish /sim/external_torque and /sim/ft_wrench every step (while subscribed)"}
       ft_box.enabled: {type: bool, default: true, read_only: true,
                    description: "host the simulated ATI Net F/T box (RDT over UDP) fed with the simulated wrench"}
       ft_box.address: {type: string, default: 127.0.0.1, read_only: true,

@@ -133,7 +133,8 @@ class EstimatorPipeline:
             ``refused`` (the core refused a sample) and ``restart``.
         on_applied: called with the changes just applied (the node re-arms its flush timer).
         equivalent_wrench: compute (Jᵀ)⁺τ̂e for each sample (the node publishes it); False leaves
-            ``Processed.ee`` None and saves its SVD, for a replay that does not need it.
+            ``Processed.ee`` None and saves its solve, for a replay that does not need it; a
+            callable is asked per sample (the node: "does anyone subscribe?").
 
     Raises:
         EstimationError: on an invalid K_I or dt.
@@ -143,9 +144,10 @@ class EstimatorPipeline:
                  take_changes: Callable[[], dict] | None = None,
                  emit: Callable[[Processed], None] | None = None,
                  log: Callable[[str, str], None] | None = None,
-                 on_applied: Callable[[dict], None] | None = None, equivalent_wrench: bool = True):
+                 on_applied: Callable[[dict], None] | None = None,
+                 equivalent_wrench: bool | Callable[[], bool] = True):
         self.applied = dict(params)
-        self._with_ee = bool(equivalent_wrench)
+        self._with_ee = equivalent_wrench if callable(equivalent_wrench) else (lambda: bool(equivalent_wrench))
         self.frame = frame
         self.estimator = ExternalTorqueEstimator(
             dynamics=dynamics, gain=self.applied["residual_gain"], dt=self.applied["dt"],
@@ -266,7 +268,7 @@ class EstimatorPipeline:
         fused = use_ft and chosen is not None
         try:
             out = self.estimator.update(sample.q, sample.v, sample.tau, [chosen[1]] if fused else None)
-            ee = equivalent_wrench(self.estimator.dynamics, self.frame, out.tau_ext) if self._with_ee else None
+            ee = equivalent_wrench(self.estimator.dynamics, self.frame, out.tau_ext) if self._with_ee() else None
         except (EstimationError, DynamicsError) as error:
             self.counters.outputs_refused += 1
             self._log("refused", f"estimator refused a joint state: {error}")

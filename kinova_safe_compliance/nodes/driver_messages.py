@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
 
 from kinova_safe_compliance.sim import ArmState, KortexStatus
 
-__all__ = ["kortex_status_message", "stamp_from_ns", "wrench_message"]
+__all__ = ["kortex_status_message", "stamp_from_ns"]
 
 _NS = 1_000_000_000
 
@@ -16,16 +15,6 @@ _NS = 1_000_000_000
 def stamp_from_ns(ns: int) -> Time:
     """builtin_interfaces/Time of a time in nanoseconds."""
     return Time(sec=ns // _NS, nanosec=ns % _NS)
-
-
-def wrench_message(stamp: Time, frame_id: str, wrench) -> WrenchStamped:
-    """WrenchStamped of (fx, fy, fz, mx, my, mz) [N, N.m]."""
-    msg = WrenchStamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in wrench)
-    return msg
 
 
 def kortex_status_message(status: KortexStatus, extra: dict) -> DiagnosticStatus:

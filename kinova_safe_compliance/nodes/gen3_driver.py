@@ -46,7 +46,8 @@ from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, JointStateIO, qos_for, run_node
 from kinova_safe_compliance.nodes.common.spin import hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
-from kinova_safe_compliance.nodes.driver_messages import kortex_status_message, stamp_from_ns, wrench_message
+from kinova_safe_compliance.nodes.common.wrench import WrenchIO
+from kinova_safe_compliance.nodes.driver_messages import kortex_status_message, stamp_from_ns
 from kinova_safe_compliance.rdt import SimulatedNetFt, Transducer
 from kinova_safe_compliance.sim import Gen3Simulation, JointCommand, SimConfig, parameter_specs
 from kinova_safe_compliance.sim.schedule import ScenarioSchedule
@@ -121,12 +122,14 @@ class Gen3DriverNode(Node):
         self._pub_diag = pub(DiagnosticArray, "/diagnostics", qos_for("/diagnostics"))
         self._pub_clock = pub(Clock, "/clock", qos_for("/clock")) if self.lockstep else None
         self._truth = values["publish_ground_truth"]
+        self._ft_truth_io = WrenchIO("ft_frame")
         if self._truth:
             self._pub_tau_e = pub(JointState, "/sim/external_torque", qos_for("/sim/external_torque"))
             self._pub_ft = pub(WrenchStamped, "/sim/ft_wrench", qos_for("/sim/ft_wrench"))
         sub = self.create_subscription
         self.hot_subscriptions = [sub(JointState, "/gen3/joint_command", self._on_command,
-                                      qos_for("/gen3/joint_command"), callback_group=hot_group(self.spin_mode))]
+                                      qos_for("/gen3/joint_command"), callback_group=hot_group(self.spin_mode),
+                                      raw=True)]
         sub(Float64, "/sim/payload", self._on_payload, qos_for("/sim/payload"))
         sub(Float64MultiArray, "/sim/drop_weight", self._on_drop_weight, qos_for("/sim/drop_weight"))
         sub(WrenchStamped, "/sim/apply_wrench", self._on_apply_wrench, qos_for("/sim/apply_wrench"))
@@ -220,19 +223,24 @@ class Gen3DriverNode(Node):
         published_ns = time.monotonic_ns()
         self._pub_state.publish(self._state_message(state, stamp))
         self._published = (published_ns, float("nan"))
-        if self._truth:
-            self._pub_tau_e.publish(self.io.make(stamp, effort=state.external_torque))
-            self._pub_ft.publish(wrench_message(stamp, "ft_frame", state.ft_wrench))
+        if self._truth:  # simulation-only topics: skipped while nobody listens (~40 µs each)
+            if self._pub_tau_e.get_subscription_count():
+                self._pub_tau_e.publish(self.io.encode(stamp, effort=state.external_torque))
+            if self._pub_ft.get_subscription_count():
+                self._pub_ft.publish(self._ft_truth_io.encode(stamp, state.ft_wrench.tolist()))
         self._awaiting_ns = _ns(stamp)
         self._waiting_since = time.monotonic()
 
-    def _state_message(self, state, stamp=None) -> JointState:
+    def _state_message(self, state, stamp=None) -> bytes:
+        """The JointState of ``state`` as CDR bytes (see nodes.common.joint_state)."""
         if stamp is None:
             stamp = stamp_from_ns(state.step * _STEP_NS)
-        return self.io.make(stamp, position=state.position, velocity=state.velocity, effort=state.torque)
+        return self.io.encode(stamp, position=state.position, velocity=state.velocity, effort=state.torque)
 
     # --------------------------------------------------------------------- callbacks
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, msg: JointState | bytes) -> None:
+        if isinstance(msg, bytes):  # the hot subscription delivers CDR bytes
+            msg = self.io.decode(msg)
         try:
             position, torque = self.io.read(msg, ("position", "effort"))
         except JointStateError as error:

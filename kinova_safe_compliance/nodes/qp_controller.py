@@ -44,7 +44,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from kinova_safe_compliance.contract import load_contract
@@ -115,7 +114,7 @@ class Counters:
 
 @dataclasses.dataclass(frozen=True)
 class _Sample:
-    stamp: object  # builtin_interfaces/Time, copied to the command
+    stamp: object  # builtin_interfaces/Time or a decoded Stamp (sec, nanosec), copied to the command
     stamp_ns: int
     q: np.ndarray
     v: np.ndarray
@@ -123,7 +122,8 @@ class _Sample:
 
 
 def _stamp_ns(stamp) -> int:
-    return Time.from_msg(stamp).nanoseconds
+    """A stamp (builtin_interfaces/Time or a decoded Stamp) in nanoseconds."""
+    return stamp.sec * _NS + stamp.nanosec
 
 
 def _pose_matrix(xyz_quat) -> np.ndarray:
@@ -194,7 +194,7 @@ class QpControllerNode(Node):
         self._newest_tau: tuple[int, np.ndarray] | None = None  # (stamp_ns, τ̂e) last received
         self._pending: collections.deque[_Sample] = collections.deque()
         self._first_ns = self._last_received_ns = self._last_processed_ns = None
-        self._last_command: tuple[int, JointState] | None = None
+        self._last_command: tuple[int, bytes] | None = None  # (stamp [ns], the command as CDR bytes)
         self._last_js_arrival = None
         self._pose_request = None  # ⁰Tᵒ from the topic, applied at the next tick
         self._tick = {}  # what the last tick did, for the status
@@ -216,9 +216,9 @@ class QpControllerNode(Node):
         # τ̂e first: on a wake-up with both, the joint state then finds its τ̂e (lockstep pairing).
         self.hot_subscriptions = [
             self.create_subscription(JointState, EXTERNAL_TORQUE, self._on_external_torque,
-                                     qos_for(EXTERNAL_TORQUE), callback_group=group),
+                                     qos_for(EXTERNAL_TORQUE), callback_group=group, raw=True),
             self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES),
-                                     callback_group=group)]
+                                     callback_group=group, raw=True)]  # CDR bytes: nodes.common.joint_state
         self.create_subscription(PoseStamped, TARGET_POSE, self._on_target_pose, qos_for(TARGET_POSE))
         contract = load_contract()
         self.create_timer(1.0 / float(contract.topic(STATUS)["rate_hz"]), self._publish_status,
@@ -269,8 +269,10 @@ class QpControllerNode(Node):
 
     # --- inputs ----------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState | bytes) -> None:
         arrival = time.perf_counter()
+        if isinstance(msg, bytes):
+            msg = self._io.decode(msg)
         try:
             q, v = self._io.read(msg, ("position", "velocity"))
         except JointStateError as error:
@@ -293,7 +295,9 @@ class QpControllerNode(Node):
         self._pending.append(_Sample(msg.header.stamp, stamp_ns, q, v, arrival))
         self._drain()
 
-    def _on_external_torque(self, msg: JointState) -> None:
+    def _on_external_torque(self, msg: JointState | bytes) -> None:
+        if isinstance(msg, bytes):
+            msg = self._io.decode(msg)
         try:
             (tau,) = self._io.read(msg, ("effort",))
         except JointStateError as error:
@@ -412,7 +416,7 @@ class QpControllerNode(Node):
         tau_ext = self._external_torque(sample, matched)
         effort = self._control(sample, tau_ext)
         try:
-            msg = self._io.make(sample.stamp, position=sample.q, effort=effort)
+            msg = self._io.encode(sample.stamp, position=sample.q, effort=effort)
         except JointStateError as error:  # cannot happen after the checks; never send garbage
             self._log("command", f"not commanding: {error}", error=True)
             return

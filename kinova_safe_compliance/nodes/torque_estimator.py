@@ -57,6 +57,7 @@ from kinova_safe_compliance.nodes.common import (
     run_node,
 )
 from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.wrench import WrenchIO, WrenchValueError
 
 __all__ = ["Counters", "TorqueEstimatorNode", "WrenchError", "main"]
 
@@ -112,7 +113,8 @@ class TorqueEstimatorNode(Node):
         self._frame = load_contract().topic(WRENCH)["frame_id"]
         self._pipeline = EstimatorPipeline(
             self._params.values, self._frame, take_changes=self._params.take_changes,
-            emit=self._publish, log=self._log_event, on_applied=self._on_applied)
+            emit=self._publish, log=self._log_event, on_applied=self._on_applied,
+            equivalent_wrench=lambda: self._ee_pub.get_subscription_count() > 0)  # only while listened to
         self._io = JointStateIO()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = None
@@ -121,14 +123,16 @@ class TorqueEstimatorNode(Node):
         self._pubs = {topic: self.create_publisher(JointState, topic, qos_for(topic))
                       for topic in (EXTERNAL_TORQUE, RESIDUAL, FT_FILTERED)}
         self._ee_pub = self.create_publisher(WrenchStamped, EE_WRENCH, qos_for(EE_WRENCH))
+        self._ee_io = WrenchIO(self._frame)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
         values = self._params.values
         self.spin_mode, self.realtime_priority = values["spin_mode"], values["realtime_priority"]
         group = hot_group(self.spin_mode)
         # The wrench first: on a wake-up with both, the joint state then finds its wrench.
         self.hot_subscriptions = [
-            self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, qos_for(WRENCH), callback_group=group),
-            self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES),
+            self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, qos_for(WRENCH), callback_group=group,
+                                     raw=True),  # CDR bytes: nodes.common.joint_state and .wrench
+            self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES), raw=True,
                                      callback_group=group)]
         period = 1.0 / float(load_contract().topic(DIAGNOSTICS)["rate_hz"])
         self._diag_window = (time.monotonic(), 0, 0)
@@ -145,7 +149,9 @@ class TorqueEstimatorNode(Node):
 
     # --- inputs ----------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState | bytes) -> None:
+        if isinstance(msg, bytes):
+            msg = self._io.decode(msg)
         try:
             q, v, tau = self._io.read(msg)
         except JointStateError as error:
@@ -154,7 +160,9 @@ class TorqueEstimatorNode(Node):
         self._pipeline.add_joint_state(_ns(msg.header.stamp), q, v, tau, time.monotonic(), msg.header.stamp)
         self._arm_flush_timer()
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _on_wrench(self, msg: WrenchStamped | bytes) -> None:
+        if isinstance(msg, bytes):
+            msg = WrenchIO.decode(msg)
         try:
             wrench = _wrench_array(msg, self._frame)
         except WrenchError as error:
@@ -209,19 +217,21 @@ class TorqueEstimatorNode(Node):
         stamp, out, ee = processed.sample.stamp, processed.out, processed.ee
         for topic, values in ((EXTERNAL_TORQUE, out.tau_ext), (RESIDUAL, out.r),
                               (FT_FILTERED, out.tau_filtered)):
+            publisher = self._pubs[topic]
+            # the analysis topics are skipped while nobody listens (~40 µs a message)
+            if topic != EXTERNAL_TORQUE and not publisher.get_subscription_count():
+                continue
             try:
-                self._pubs[topic].publish(self._io.make(stamp, effort=values))
+                publisher.publish(self._io.encode(stamp, effort=values))
             except JointStateError as error:  # never publish a non-finite torque
                 self.counters.outputs_refused += 1
                 self.get_logger().error(f"not publishing {topic}: {error}", throttle_duration_sec=1.0)
-        if not np.all(np.isfinite(ee)):
-            self.counters.outputs_refused += 1
+        if ee is None:  # nobody subscribes (the pipeline asked)
             return
-        msg = WrenchStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, self._frame
-        f, m = msg.wrench.force, msg.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in ee)
-        self._ee_pub.publish(msg)
+        try:
+            self._ee_pub.publish(self._ee_io.encode(stamp, ee.tolist()))
+        except WrenchValueError:
+            self.counters.outputs_refused += 1
 
     def _joint_states_stale(self) -> bool:
         limit, last = self._applied["joint_state_timeout_s"], self._pipeline.last_joint_state_arrival

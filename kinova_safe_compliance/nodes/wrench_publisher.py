@@ -60,6 +60,7 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
+from kinova_safe_compliance.nodes.common.wrench import WrenchIO
 from kinova_safe_compliance.rdt import RdtClient, RdtError, StatusLevel
 
 __all__ = ["Counters", "WrenchPublisherNode", "main", "tool_gravity_wrench"]
@@ -163,8 +164,7 @@ class WrenchPublisherNode(Node):
         self.realtime_priority = values["realtime_priority"]  # run_node applies it, reader thread included
         self._sequence_clock = (_SequenceClock(values["sequence_period_s"])
                                 if values["stamp_mode"] == "sequence" else None)
-        self._msg = WrenchStamped()  # reused by the reader: publish() serialises it at once
-        self._msg.header.frame_id = values["frame_id"]
+        self._wire = WrenchIO(values["frame_id"])  # published as CDR bytes (nodes.common.wrench)
         self._io = JointStateIO()
         self._dynamics = self._joint_sub = None
         self._gravity_ft = None  # (⁰R_ftᵀ g [m/s²], arrival [s]) of the newest joint state
@@ -246,15 +246,12 @@ class WrenchPublisherNode(Node):
         return gravity is not None and now - gravity[1] <= self._params.values["silence_timeout_s"]
 
     def _publish(self, wrench: np.ndarray, ft_sequence: int) -> None:
-        msg = self._msg
         if self._sequence_clock is None:
-            msg.header.stamp = self.get_clock().now().to_msg()
+            stamp = self.get_clock().now().to_msg()
         else:
             ns = self._sequence_clock.stamp_ns(ft_sequence)
-            msg.header.stamp = Time(sec=ns // _NS, nanosec=ns % _NS)
-        f, m = msg.wrench.force, msg.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in wrench)
-        self._pub.publish(msg)
+            stamp = Time(sec=ns // _NS, nanosec=ns % _NS)
+        self._pub.publish(self._wire.encode(stamp, wrench.tolist()))  # finite: checked upstream
         self.counters.published += 1
 
     # --- the executor: joint states, bias, silence, diagnostics ------------------------------

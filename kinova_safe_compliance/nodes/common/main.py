@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -25,6 +26,25 @@ def spin_nodes(nodes, executor) -> None:
         FastLoop(nodes, executor).spin()
     else:
         run_standard(nodes, executor)
+
+
+#: A directory here makes every node write ``<dir>/<node name>.prof`` (cProfile, pstats format)
+#: of its spin at exit: where a node's CPU goes in the running graph.
+PROFILE_DIR_VARIABLE = "KSC_PROFILE_DIR"
+
+
+def _spin_profiled(nodes, executor, directory: str | None) -> None:
+    if not directory:
+        spin_nodes(nodes, executor)
+        return
+    import cProfile
+
+    profile = cProfile.Profile()
+    try:
+        profile.runcall(spin_nodes, nodes, executor)
+    finally:
+        os.makedirs(directory, exist_ok=True)
+        profile.dump_stats(os.path.join(directory, f"{nodes[0].get_name()}.prof"))
 
 
 def _shut_down(signum, frame) -> None:
@@ -52,7 +72,7 @@ def run_node(node_class, args=None) -> int:
         apply_realtime_priority(getattr(node, "realtime_priority", 0), node.get_logger().info)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin_nodes([node], executor)
+        _spin_profiled([node], executor, os.environ.get(PROFILE_DIR_VARIABLE))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     # Start-up validation failed: say why, no traceback. rclpy raises ParameterException (not a

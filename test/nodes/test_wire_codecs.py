@@ -1,0 +1,120 @@
+"""The 1 kHz topics' CDR codecs (JointStateIO.encode/decode, WrenchIO) against rclpy's own."""
+
+from __future__ import annotations
+
+import itertools
+import struct
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from kinova_safe_compliance.nodes.common import JointStateError, JointStateIO
+from kinova_safe_compliance.nodes.common.joint_state import DecodedJointState
+from kinova_safe_compliance.nodes.common.wrench import DecodedWrench, WrenchIO, WrenchValueError
+
+FIELDS = ("position", "velocity", "effort")
+STAMP = Time(sec=1_797_000_123, nanosec=456_789)
+IO = JointStateIO()
+LAYOUTS = [dict(zip(FIELDS, present)) for present in itertools.product((False, True), repeat=3)]
+
+
+def _values(layout) -> dict:
+    rng = np.random.default_rng(sum(layout.values()))
+    return {field: rng.normal(size=7) for field, present in layout.items() if present}
+
+
+def _same(decoded, msg: JointState) -> bool:
+    stamps = decoded.header.stamp, msg.header.stamp
+    return (stamps[0].sec == stamps[1].sec and stamps[0].nanosec == stamps[1].nanosec
+            and decoded.header.frame_id == msg.header.frame_id and list(decoded.name) == list(msg.name)
+            and all(np.array_equal(np.asarray(getattr(decoded, f)), np.asarray(getattr(msg, f))) for f in FIELDS))
+
+
+@pytest.mark.parametrize("frame_id", ["", "base", "abc", "tool_ü"])
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: "+".join(f[0] for f in FIELDS if layout[f]) or "none")
+def test_encoded_joint_state_is_what_rclpy_reads_and_rclpys_bytes_decode_directly(layout, frame_id):
+    values = _values(layout)
+    msg = IO.make(STAMP, frame_id, **values)
+    ours = IO.encode(STAMP, frame_id, **values)
+    assert _same(deserialize_message(ours, JointState), msg)
+    theirs = serialize_message(msg)  # uninitialised padding and trailing slack included
+    decoded = IO.decode(theirs)
+    assert isinstance(decoded, DecodedJointState)  # the direct path, not the fallback
+    assert _same(decoded, msg)
+    assert _same(IO.decode(ours), msg)
+
+
+def test_decoded_joint_state_reads_like_the_message():
+    values = _values(dict(position=True, velocity=True, effort=True))
+    raw = IO.encode(STAMP, **values)
+    for got, want in zip(IO.read(IO.decode(raw)), values.values()):
+        assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("names", [["joint_2", "joint_1", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"],
+                                   ["joint_1"], ["j1", "j2", "j3", "j4", "j5", "j6", "j7"]])
+def test_other_names_take_rclpys_path_and_are_rejected_as_before(names):
+    msg = JointState(name=names, position=[0.0] * len(names))
+    decoded = IO.decode(serialize_message(msg))
+    assert isinstance(decoded, JointState)
+    with pytest.raises(JointStateError, match="joint names must be"):
+        IO.read(decoded, ("position",))
+
+
+def test_wrong_lengths_and_non_finite_values_are_caught_after_decoding():
+    short = JointState(name=IO.joints, position=[0.0] * 6)
+    with pytest.raises(JointStateError, match="position must have 7 values"):
+        IO.read(IO.decode(serialize_message(short)), ("position",))
+    raw = bytearray(IO.encode(STAMP, position=np.zeros(7)))  # ..., last position, 0 velocities, 0 efforts
+    struct.pack_into("<d", raw, len(raw) - 16, float("nan"))
+    decoded = IO.decode(bytes(raw))
+    assert isinstance(decoded, DecodedJointState) and np.isnan(decoded.position[-1])
+    with pytest.raises(JointStateError, match="non-finite"):
+        IO.read(decoded, ("position",))
+
+
+def test_encode_refuses_what_make_refuses():
+    with pytest.raises(JointStateError, match="refusing to publish effort"):
+        IO.encode(STAMP, effort=[0.0, 1.0, np.inf, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(JointStateError, match="refusing to publish position"):
+        IO.encode(STAMP, position=np.zeros(6))
+
+
+@pytest.mark.parametrize("frame_id", ["", "ft_frame", "abc", "abcd", "tool_frame_x"])
+def test_wrench_codec_round_trips_with_rclpy(frame_id):
+    wrench = (1.5, -2.0, 3.25, 0.1, -0.2, 0.3)
+    msg = WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = STAMP, frame_id
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, m.x, m.y, m.z = wrench
+    ours = WrenchIO(frame_id).encode(STAMP, wrench)
+    assert deserialize_message(ours, WrenchStamped) == msg
+    for raw in (ours, serialize_message(msg)):
+        decoded = WrenchIO.decode(raw)
+        assert isinstance(decoded, DecodedWrench)
+        assert decoded.header.frame_id == frame_id and tuple(decoded.header.stamp) == (STAMP.sec, STAMP.nanosec)
+        assert (*decoded.wrench.force, *decoded.wrench.torque) == wrench
+
+
+def test_wrench_encode_refuses_non_finite_and_short_wrenches():
+    io = WrenchIO("ft_frame")
+    with pytest.raises(WrenchValueError, match="refusing"):
+        io.encode(STAMP, (0.0, float("nan"), 0.0, 0.0, 0.0, 0.0))
+    with pytest.raises(WrenchValueError, match="refusing"):
+        io.encode(STAMP, (0.0,) * 5)
+
+
+def test_anything_but_little_endian_cdr_goes_to_rclpy(monkeypatch):
+    from kinova_safe_compliance.nodes.common import joint_state, wrench
+
+    calls = []
+    for module in (joint_state, wrench):
+        monkeypatch.setattr(module, "deserialize_message", lambda raw, kind: calls.append(kind) or "rclpy")
+    big_endian = b"\x00\x00\x00\x00" + IO.encode(STAMP, effort=np.zeros(7))[4:]
+    assert IO.decode(big_endian) == "rclpy"
+    assert WrenchIO.decode(b"\x00\x00\x00\x00" + WrenchIO("f").encode(STAMP, (0.0,) * 6)[4:]) == "rclpy"
+    assert calls == [JointState, WrenchStamped]
