@@ -30,6 +30,7 @@ simulation core (see kinova_safe_compliance.sim.kortex).
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 
@@ -61,6 +62,7 @@ _START_GATE_S = 10.0  # lockstep: publish state 0 after this long even if the gr
 _REPUBLISH_S = 0.1    # lockstep: republish the state awaiting its first command this often
 _FT_STEP = 7          # ft_sequence per step: a Net F/T samples at 7 kHz
 _WATCH_S = 0.001      # lockstep: period of the start gate / republish / timeout checks [s]
+_ANSWER_WINDOW = 200  # timing log: a state not answered within this many steps never was
 
 
 def _ns(stamp) -> int:
@@ -83,10 +85,12 @@ class Gen3DriverNode(Node):
             raise ValueError(str(error)) from error
         self.lockstep = values["clock_mode"] == "lockstep"
         self.spin_mode, self.realtime_priority = values["spin_mode"], values["realtime_priority"]
-        # Per step: when it was published [s, monotonic] and how long its answering command took
-        # to arrive [us] (NaN: none before the next step): scripts/bench's rate, latency, deadlines.
-        self.timing = TimingLog(values["timing_log_file"], ("step_s", "latency_us"))
-        self._published = None  # (monotonic ns of the awaited state's publication, its latency [us])
+        # Per step: when it was published [s, monotonic], how long the first command answering it
+        # (same stamp) took to arrive [us] whenever it came (NaN: none within _ANSWER_WINDOW
+        # steps), and whether that was before the next step (1/0): scripts/bench's rate,
+        # latency and deadline hits.
+        self.timing = TimingLog(values["timing_log_file"], ("step_s", "latency_us", "on_time"))
+        self._unanswered = collections.OrderedDict()  # stamp [ns] -> (row, published [ns])
         self.io = JointStateIO()
         self.box = self._make_box(values, self.sim.effective_config) if values["ft_box.enabled"] else None
         self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0}
@@ -212,8 +216,6 @@ class Gen3DriverNode(Node):
         self._publish(state)
 
     def _publish(self, state) -> None:
-        if self._published is not None:
-            self.timing.add(self._published[0] * 1e-9, self._published[1])
         stamp = stamp_from_ns(state.step * _STEP_NS) if self.lockstep else self.get_clock().now().to_msg()
         if self.box is not None:
             self.box.poll()
@@ -222,7 +224,10 @@ class Gen3DriverNode(Node):
             self._pub_clock.publish(Clock(clock=stamp))
         published_ns = time.monotonic_ns()
         self._pub_state.publish(self._state_message(state, stamp))
-        self._published = (published_ns, float("nan"))
+        if self.timing.enabled:
+            self._unanswered[_ns(stamp)] = (self.timing.add(published_ns * 1e-9, math.nan, 0.0), published_ns)
+            if len(self._unanswered) > _ANSWER_WINDOW:
+                self._unanswered.popitem(last=False)
         if self._truth:  # simulation-only topics: skipped while nobody listens (~40 µs each)
             if self._pub_tau_e.get_subscription_count():
                 self._pub_tau_e.publish(self.io.encode(stamp, effort=state.external_torque))
@@ -248,16 +253,25 @@ class Gen3DriverNode(Node):
             self.get_logger().warning(f"command rejected: {error}", throttle_duration_sec=1.0)
             return
         command = JointCommand(torque=torque, position=position, frame_id=self.counters["steps"] % 65536)
-        answers = _ns(msg.header.stamp) == self._awaiting_ns
+        stamp_ns = _ns(msg.header.stamp)
+        answers = stamp_ns == self._awaiting_ns
         if not answers:
             self.counters["late"] += 1
-        elif self._published is not None and math.isnan(self._published[1]):  # the first answer
-            self._published = (self._published[0], (time.monotonic_ns() - self._published[0]) * 1e-3)
+        if self._unanswered:
+            self._log_answer(stamp_ns, answers)
         if not self.lockstep:
             self._newest = command
         elif answers and self._started:
             self._answered = True
             self._step(command)
+
+    def _log_answer(self, stamp_ns: int, on_time: bool) -> None:
+        """The first command with a published state's stamp: its latency into the timing log."""
+        entry = self._unanswered.pop(stamp_ns, None)
+        if entry is not None:
+            row, published_ns = entry
+            self.timing.set("latency_us", row, (time.monotonic_ns() - published_ns) * 1e-3)
+            self.timing.set("on_time", row, 1.0 if on_time else 0.0)
 
     def _apply_due(self) -> bool:
         """Apply the scenario actions due at the current time (before the next step)."""
@@ -333,9 +347,6 @@ class Gen3DriverNode(Node):
     def destroy_node(self):
         if self.box is not None:
             self.box.close()
-        if self._published is not None:
-            self.timing.add(self._published[0] * 1e-9, self._published[1])
-            self._published = None
         path = self.timing.save()
         if path is not None:
             self.get_logger().info(f"timing of {len(self.timing)} steps written to {path}")

@@ -6,9 +6,11 @@ Three measurements, each on its own ROS domain:
    arm in torque mode holding a 1.25 kg payload for ``--seconds`` after ``--warmup``. The driver
    logs, per step, when it published the joint state and when the command answering it arrived
    (``timing_log_file``); the controller logs its dynamics and QP time per tick. From these:
-   ``rate_hz`` (joint states per second), ``latency_us`` (state published → its command at the
-   driver; p50 / p90 / p99 / max over the answered steps), ``deadline_hit_fraction`` (steps whose
-   answering command arrived before the next step), ``qp_us`` and ``dynamics_us`` (p50, p99), and
+   ``rate_hz`` (joint states per second), ``latency_us`` (state published → the first command
+   with its stamp at the driver, late ones included; p50 / p90 / p99 / max over the answered
+   steps), ``deadline_hit_fraction`` (steps whose answering command arrived before the next
+   step), ``unanswered_fraction`` (steps no command answered within 200 steps), ``qp_us`` and
+   ``dynamics_us`` (p50, p99), and
    the CPU each process used (% of one core, from /proc).
 2. **Lockstep** (``bringup --mode lockstep``, four processes): ``lockstep_realtime_factor``,
    simulated seconds per wall second of a ``--lockstep-seconds`` scenario.
@@ -16,7 +18,9 @@ Three measurements, each on its own ROS domain:
    stepped in this process without DDS (:mod:`kinova_safe_compliance.bench.offline`).
 
 Writes the figures as JSON (``--json``, default ``<out>/bench.json``) and a short Markdown summary
-with the machine's description (``<out>/bench.md``), and prints both. ``--min-rate-hz`` makes the
+with the machine's description (``<out>/bench.md``), and prints both; the nodes' per-step timing
+logs (``driver.npz``, ``controller.npz``, ``driver_lockstep.npz``) and the graphs' output
+(``*.log``) are copied into ``<out>`` too. ``--min-rate-hz`` makes the
 exit code 1 when the joint-state rate is below it (CI's gross-regression check); otherwise 0
 once the figures are written, 1 when a run failed.
 """
@@ -27,6 +31,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import signal
 import subprocess
 import sys
@@ -44,13 +49,14 @@ __all__ = ["main", "summarise_controller", "summarise_driver"]
 _TORQUE_MODE_S = 0.5  # [s] simulation time of start_torque_mode in the realtime scenario
 
 
-def summarise_driver(step_s: np.ndarray, latency_us: np.ndarray) -> dict:
+def summarise_driver(step_s: np.ndarray, latency_us: np.ndarray, on_time: np.ndarray) -> dict:
     """The driver's figures over the steps given.
 
     Args:
         step_s: when each state was published [s, monotonic].
-        latency_us: per step, state published → its answering command at the driver [µs];
-            NaN where no answer came before the next step.
+        latency_us: per step, state published → the first command answering it (its stamp) at
+            the driver, whenever it came [µs]; NaN where none came.
+        on_time: per step, 1 where that command arrived before the next step, else 0.
     """
     answered = latency_us[np.isfinite(latency_us)]
     span = float(step_s[-1] - step_s[0]) if len(step_s) > 1 else float("nan")
@@ -59,7 +65,8 @@ def summarise_driver(step_s: np.ndarray, latency_us: np.ndarray) -> dict:
         "steps": int(len(step_s)),
         "rate_hz": (len(step_s) - 1) / span if span > 0 else float("nan"),
         "period_ms": _percentiles(periods, (50, 99)) | {"max": float(periods.max()) if len(periods) else float("nan")},
-        "deadline_hit_fraction": float(len(answered) / len(latency_us)) if len(latency_us) else float("nan"),
+        "deadline_hit_fraction": float(np.mean(on_time)) if len(on_time) else float("nan"),
+        "unanswered_fraction": float(1.0 - len(answered) / len(latency_us)) if len(latency_us) else float("nan"),
         "latency_us": _percentiles(answered, (50, 90, 99)) | {"max": float(answered.max()) if len(answered) else float("nan")},
     }
 
@@ -181,7 +188,7 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
         raise RuntimeError(f"the driver wrote no timing log (bringup exit code {code}); log: {graph.log}")
     d = np.load(driver_log)
     window = (d["step_s"] >= start) & (d["step_s"] <= end)
-    result = summarise_driver(d["step_s"][window], d["latency_us"][window])
+    result = summarise_driver(d["step_s"][window], d["latency_us"][window], d["on_time"][window])
     if controller_log.is_file():
         c = np.load(controller_log)
         ticks = len(c["qp_us"])
@@ -208,7 +215,8 @@ def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, par
     steps = d["step_s"][int(0.1 * len(d["step_s"])):]  # after the start-up
     wall = float(steps[-1] - steps[0])
     return {"lockstep_realtime_factor": (len(steps) - 1) * 1e-3 / wall, "sim_seconds": sim_seconds,
-            "wall_seconds": wall, "latency_us": _percentiles(d["latency_us"], (50, 99))}
+            "wall_seconds": wall,
+            "latency_us": _percentiles(d["latency_us"][np.isfinite(d["latency_us"])], (50, 99))}
 
 
 def run_offline(seconds: float) -> dict:
@@ -266,7 +274,9 @@ def markdown(results: dict) -> str:
                   f"| deadline_hit_fraction | {rt['deadline_hit_fraction']:.4f} | "
                   f"≥ {0.999 if results['composed'] else 0.995} |",
                   f"| latency_us p50 / p90 / p99 / max | {lat['p50']:.0f} / {lat['p90']:.0f} / {lat['p99']:.0f} / "
-                  f"{lat['max']:.0f} | p99 < 1000 |"]
+                  f"{lat['max']:.0f} | p99 < 1000 |",
+                  f"| unanswered_fraction (no command with the state's stamp within 200 steps) | "
+                  f"{rt['unanswered_fraction']:.4f} | |"]
         if "qp_us" in rt:
             lines += [f"| qp_us p50 / p99 | {rt['qp_us']['p50']:.0f} / {rt['qp_us']['p99']:.0f} | |",
                       f"| dynamics_us p50 / p99 | {rt['dynamics_us']['p50']:.0f} / {rt['dynamics_us']['p99']:.0f} | |",
@@ -314,15 +324,20 @@ def main(argv=None) -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
             tmp = Path(tmp)
-            print(f"bench: realtime, {args.seconds:g} s ...", file=sys.stderr, flush=True)
-            results["realtime"] = run_realtime(args.seconds, args.warmup, args.composed, args.transport, tmp,
-                                               domain, args.param)
-            if args.lockstep_seconds > 0:
-                print(f"bench: lockstep, {args.lockstep_seconds:g} simulated s ...", file=sys.stderr, flush=True)
-                results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport, args.param)
-            if args.offline_seconds > 0:
-                print(f"bench: offline, {args.offline_seconds:g} simulated s per solver ...", file=sys.stderr, flush=True)
-                results["offline"] = run_offline(args.offline_seconds)
+            try:
+                print(f"bench: realtime, {args.seconds:g} s ...", file=sys.stderr, flush=True)
+                results["realtime"] = run_realtime(args.seconds, args.warmup, args.composed, args.transport, tmp,
+                                                   domain, args.param)
+                if args.lockstep_seconds > 0:
+                    print(f"bench: lockstep, {args.lockstep_seconds:g} simulated s ...", file=sys.stderr, flush=True)
+                    results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport, args.param)
+                if args.offline_seconds > 0:
+                    print(f"bench: offline, {args.offline_seconds:g} simulated s per solver ...", file=sys.stderr,
+                          flush=True)
+                    results["offline"] = run_offline(args.offline_seconds)
+            finally:  # the per-step logs and the graphs' output, for a closer look (or a failure's)
+                for path in [*tmp.glob("*.npz"), *tmp.glob("*.log")]:
+                    shutil.copy(path, out / path.name)
     except (RuntimeError, OSError) as error:
         print(f"bench: failed: {error}", file=sys.stderr)
         return 1

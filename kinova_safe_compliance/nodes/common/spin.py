@@ -34,7 +34,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 __all__ = ["FastLoop", "SPIN_MODES", "hot_group", "run_standard"]
 
 SPIN_MODES = ("waitset", "executor")
-_HOUSEKEEPING_S = 0.005  # [s] services and timers wait at most this long; ~2 % of a core
+# [s] services and timers wait at most this long. Each turn costs ~0.25 ms (the executor's wait
+# set again): every 5 ms that was ~5 % of a core per node, and moving to 20 ms raised the graph's
+# deadline hits from 0.79 to 0.95 (scripts/bench, 10 s), 170 % of the two cores instead of 185 %.
+_HOUSEKEEPING_S = 0.02
 _TAKE_LIMIT = 16         # messages taken from one subscription per wake-up (depth-1 QoS: 1)
 _MAX_WAIT_S = 0.05       # [s] the loop looks at the context (shutdown) at least this often
 

@@ -27,15 +27,24 @@ class TimingLog:
         self.enabled = bool(path)
         self._columns = {name: [] for name in columns}
         self._appends = [column.append for column in self._columns.values()]
+        self._rows = 0
 
-    def add(self, *values: float) -> None:
-        """One row, in the order of the columns."""
+    def add(self, *values: float) -> int:
+        """One row, in the order of the columns; returns its index (-1 when off)."""
+        if not self.enabled:
+            return -1
+        for append, value in zip(self._appends, values):
+            append(value)
+        self._rows += 1
+        return self._rows - 1
+
+    def set(self, column: str, row: int, value: float) -> None:
+        """Replace one value of a row already added (a figure known only later)."""
         if self.enabled:
-            for append, value in zip(self._appends, values):
-                append(value)
+            self._columns[column][row] = value
 
     def __len__(self) -> int:
-        return len(next(iter(self._columns.values()), []))
+        return self._rows
 
     def save(self) -> Path | None:
         """Write the columns as float64 arrays (``np.load(path)[name]``); the path, or None."""
