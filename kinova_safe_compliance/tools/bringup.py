@@ -160,6 +160,8 @@ def _start_graph(graph: _Graph, files, timeout_s: float) -> str | None:
             graph.start(name, files[name])
         if stage and not wait_for_nodes(list(graph.procs), timeout_s, graph.dead):
             failed = graph.dead()
+            if failed == ("gen3_driver", 0):  # a short scenario ended before the probe saw it
+                return None  # the supervision below reports it as a finished scenario
             return f"{failed[0]} exited with code {failed[1]}" if failed else "timed out"
     return None
 
@@ -222,7 +224,7 @@ def _run_composed(files, args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from kinova_safe_compliance.nodes.common.main import spin_nodes
+    from kinova_safe_compliance.nodes.common.main import freeze_start_up_objects, spin_nodes
     from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
 
     _use_transport(args.transport)
@@ -237,6 +239,7 @@ def _run_composed(files, args) -> int:
         # One process: the highest priority any of its nodes asks for.
         apply_realtime_priority(max(getattr(n, "realtime_priority", 0) for n in nodes), nodes[0].get_logger().info)
         print(f"bringup: composed graph up ({', '.join(files)}) in {args.mode} mode", flush=True)
+        freeze_start_up_objects()
         if args.duration:
             stopper = threading.Timer(args.duration, rclpy.try_shutdown)
             stopper.daemon = True

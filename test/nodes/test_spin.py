@@ -184,3 +184,16 @@ print(ok, sorted(set(policies.values())) == [os.SCHED_FIFO], late == [os.SCHED_F
         assert "SCHED_FIFO priority 30" in message
     else:
         assert ok == "False" and "refused" in message
+
+
+def test_start_up_objects_leave_the_collectors_view():
+    import gc
+
+    from kinova_safe_compliance.nodes.common.main import freeze_start_up_objects
+
+    try:
+        freeze_start_up_objects()
+        assert gc.get_freeze_count() > 1000  # everything imported so far: never scanned again
+    finally:
+        gc.unfreeze()
+    assert gc.get_freeze_count() == 0

@@ -110,3 +110,26 @@ def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rc
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     assert "composed graph up" in out and "Traceback" not in out
+
+
+class _FakeGraph:
+    """Nodes that 'start' instantly; the driver is gone (code ``driver_code``) once started."""
+
+    def __init__(self, driver_code):
+        self.procs, self.driver_code = {}, driver_code
+
+    def start(self, name, files):
+        self.procs[name] = files
+
+    def dead(self):
+        return ("gen3_driver", self.driver_code) if "gen3_driver" in self.procs else None
+
+
+@pytest.mark.parametrize("code, why", [(0, None), (3, "gen3_driver exited with code 3")])
+def test_a_scenario_that_ends_before_the_probe_sees_the_driver_is_a_finished_run(monkeypatch, code, why):
+    from kinova_safe_compliance.tools import bringup as module
+
+    # the probe never sees the driver: it is dead before discovery (a 0.5 s lockstep scenario)
+    monkeypatch.setattr(module, "wait_for_nodes", lambda names, timeout_s, dead: dead() is None)
+    files = {name: [] for name in ("wrench_publisher", "torque_estimator", "qp_controller", "gen3_driver")}
+    assert module._start_graph(_FakeGraph(code), files, 1.0) == why

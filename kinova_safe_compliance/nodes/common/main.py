@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -14,7 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
 from kinova_safe_compliance.nodes.common.spin import FastLoop, run_standard
 
-__all__ = ["run_node", "spin_nodes"]
+__all__ = ["freeze_start_up_objects", "run_node", "spin_nodes"]
 
 
 def spin_nodes(nodes, executor) -> None:
@@ -26,6 +27,15 @@ def spin_nodes(nodes, executor) -> None:
         FastLoop(nodes, executor).spin()
     else:
         run_standard(nodes, executor)
+
+
+def freeze_start_up_objects() -> None:
+    """Collect once, then exempt everything alive (modules, models, the node) from later
+    collections. A process holding MuJoCo, Pinocchio and rclpy has ~10⁵ long-lived objects; a
+    full collection over them stalled the driver's loop ~90 ms (measured: one such gap early in
+    a run), now only the objects made since are ever scanned."""
+    gc.collect()
+    gc.freeze()
 
 
 #: A directory here makes every node write ``<dir>/<node name>.prof`` (cProfile, pstats format)
@@ -72,6 +82,7 @@ def run_node(node_class, args=None) -> int:
         apply_realtime_priority(getattr(node, "realtime_priority", 0), node.get_logger().info)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        freeze_start_up_objects()
         _spin_profiled([node], executor, os.environ.get(PROFILE_DIR_VARIABLE))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
