@@ -54,8 +54,8 @@ class DecodedJointState(NamedTuple):
     effort: np.ndarray
 
 
-def _cdr_string(text: str, pos: int) -> bytes:
-    """A CDR string at body offset ``pos`` (already 4-aligned): length with NUL, bytes, NUL."""
+def _cdr_string(text: str) -> bytes:
+    """A CDR string (at a 4-aligned offset): its length with the NUL, its bytes, the NUL."""
     data = text.encode("utf-8") + b"\0"
     return _U32.pack(len(data)) + data
 
@@ -83,7 +83,7 @@ class JointStateIO:
         names, pos = _U32.pack(self.n), 4
         for joint in self.joints:
             names += _pad(pos, 4)
-            names += _cdr_string(joint, 0)
+            names += _cdr_string(joint)
             pos = len(names)
         # The names as they follow a 4-aligned offset; padding inside them (a name whose length
         # + 1 is not a multiple of 4) may be uninitialised in a received message, which then
@@ -197,7 +197,7 @@ class JointStateIO:
 def _layout(names_block: bytes, frame_id: str, present: tuple[bool, bool, bool], n: int) -> tuple:
     """The fixed bytes of a JointState around its three arrays: (a, b, c, d) with the body
     stamp + a + position + b + velocity + c + effort + d (a present array has n doubles)."""
-    chunks, chunk, pos = [], _cdr_string(frame_id, 8), 8  # body offsets; the stamp is 0..8
+    chunks, chunk, pos = [], _cdr_string(frame_id), 8  # body offsets; the stamp is 0..8
     pos += len(chunk)
     chunk += _pad(pos, 4) + names_block
     pos = 8 + len(chunk)
