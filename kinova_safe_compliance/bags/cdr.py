@@ -16,60 +16,19 @@ from typing import NamedTuple
 import numpy as np
 
 from kinova_safe_compliance.bags.io import TYPESTORE, BagError, deserialize
+from kinova_safe_compliance.cdr import (CDR_LE, STAMP, U32, DecodedJointState, DecodedWrench, Header, Stamp,
+                                        read_wrench)
 
 __all__ = ["Batch", "DecodedJointState", "DecodedWrench", "JointStateEncoder", "Stamp", "WrenchEncoder",
            "decode_batch", "decode_joint_state", "decode_wrench"]
 
-_LE = b"\x00\x01\x00\x00"  # CDR little-endian encapsulation
-_U32 = struct.Struct("<I")
-_STAMP = struct.Struct("<iI")
 _STAMP_DTYPE = np.dtype([("sec", "<i4"), ("nanosec", "<u4")])  # the same, for arrays of stamps
 _EMPTY = np.zeros(0)
 
 
-class Stamp(NamedTuple):
-    """builtin_interfaces/Time."""
-
-    sec: int
-    nanosec: int
-
-
-class _Header(NamedTuple):
-    stamp: Stamp
-    frame_id: str
-
-
-class DecodedJointState(NamedTuple):
-    """The fields of a sensor_msgs/JointState (what JointStateIO reads)."""
-
-    header: _Header
-    name: list
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-
-
-class _Vector3(NamedTuple):
-    x: float
-    y: float
-    z: float
-
-
-class _Wrench(NamedTuple):
-    force: _Vector3
-    torque: _Vector3
-
-
-class DecodedWrench(NamedTuple):
-    """The fields of a geometry_msgs/WrenchStamped."""
-
-    header: _Header
-    wrench: _Wrench
-
-
 def _string(body: memoryview, pos: int) -> tuple[str, int]:
     pos += -pos % 4
-    (length,) = _U32.unpack_from(body, pos)
+    (length,) = U32.unpack_from(body, pos)
     pos += 4
     end = pos + length
     if length == 0 or end > len(body):
@@ -77,15 +36,15 @@ def _string(body: memoryview, pos: int) -> tuple[str, int]:
     return bytes(body[pos:end - 1]).decode("utf-8"), end
 
 
-def _header(body: memoryview) -> tuple[_Header, int]:
-    sec, nanosec = _STAMP.unpack_from(body, 0)
+def _header(body: memoryview) -> tuple[Header, int]:
+    sec, nanosec = STAMP.unpack_from(body, 0)
     frame_id, pos = _string(body, 8)
-    return _Header(Stamp(sec, nanosec), frame_id), pos
+    return Header(Stamp(sec, nanosec), frame_id), pos
 
 
 def _doubles(body: memoryview, pos: int) -> tuple[np.ndarray, int]:
     pos += -pos % 4
-    (count,) = _U32.unpack_from(body, pos)
+    (count,) = U32.unpack_from(body, pos)
     pos += 4
     if count == 0:
         return _EMPTY, pos
@@ -99,12 +58,12 @@ def decode_joint_state(raw: bytes, where: str = "joint state") -> DecodedJointSt
     Raises:
         BagError: the bytes are not a JointState.
     """
-    if raw[:2] == _LE[:2]:
+    if raw[:2] == CDR_LE[:2]:
         try:
             body = memoryview(raw)[4:]
             header, pos = _header(body)
             pos += -pos % 4
-            (count,) = _U32.unpack_from(body, pos)
+            (count,) = U32.unpack_from(body, pos)
             pos += 4
             if count > len(body):
                 raise ValueError("name count out of bounds")
@@ -127,15 +86,9 @@ def decode_wrench(raw: bytes, where: str = "wrench") -> DecodedWrench:
     Raises:
         BagError: the bytes are not a WrenchStamped.
     """
-    if raw[:2] == _LE[:2]:
-        try:
-            body = memoryview(raw)[4:]
-            header, pos = _header(body)
-            pos += -pos % 8
-            values = struct.unpack_from("<6d", body, pos)
-            return DecodedWrench(header, _Wrench(_Vector3(*values[:3]), _Vector3(*values[3:])))
-        except (ValueError, struct.error, UnicodeDecodeError):
-            pass
+    decoded = read_wrench(raw)
+    if decoded is not None:
+        return decoded
     return deserialize(raw, "geometry_msgs/msg/WrenchStamped", where)
 
 
@@ -157,7 +110,7 @@ class JointStateEncoder:
         values = np.asarray(effort, dtype="<f8")
         if values.shape != (self._n,):
             raise BagError(f"expected {self._n} efforts, got shape {values.shape}")
-        return b"".join((_LE, _STAMP.pack(stamp.sec, stamp.nanosec), self._middle, values.tobytes()))
+        return b"".join((CDR_LE, STAMP.pack(stamp.sec, stamp.nanosec), self._middle, values.tobytes()))
 
     def encode_many(self, sec, nanosec, efforts: np.ndarray) -> list[bytes]:
         """:meth:`encode` of n messages at once: stamps (n,) [s, ns], efforts (n, names)."""
@@ -181,7 +134,7 @@ class WrenchEncoder:
         values = np.asarray(wrench, dtype="<f8")
         if values.shape != (6,):
             raise BagError(f"expected 6 wrench values, got shape {values.shape}")
-        return b"".join((_LE, _STAMP.pack(stamp.sec, stamp.nanosec), self._middle, values.tobytes()))
+        return b"".join((CDR_LE, STAMP.pack(stamp.sec, stamp.nanosec), self._middle, values.tobytes()))
 
     def encode_many(self, sec, nanosec, wrenches: np.ndarray) -> list[bytes]:
         """:meth:`encode` of n messages at once: stamps (n,) [s, ns], wrenches (n, 6)."""
@@ -197,7 +150,7 @@ def _encode_many(middle: bytes, sec, nanosec, values: np.ndarray, width: int) ->
         raise BagError(f"expected (n, {width}) values, got shape {values.shape}")
     size = 12 + len(middle) + 8 * width
     out = np.empty((n, size), dtype=np.uint8)
-    out[:, :4] = np.frombuffer(_LE, dtype=np.uint8)
+    out[:, :4] = np.frombuffer(CDR_LE, dtype=np.uint8)
     stamps = np.empty(n, dtype=_STAMP_DTYPE)
     stamps["sec"], stamps["nanosec"] = sec, nanosec
     out[:, 4:12] = stamps.view(np.uint8).reshape(n, 8)
@@ -224,7 +177,7 @@ def _layout(raw: bytes, kind: str) -> _Layout | None:
     and strings: the encapsulation, string lengths and characters, sequence counts. Padding and
     trailing bytes are left out (rclpy leaves them uninitialised).
     """
-    if raw[:2] != _LE[:2]:
+    if raw[:2] != CDR_LE[:2]:
         return None
     fixed = np.zeros(len(raw), dtype=bool)
     fixed[:4] = True
@@ -232,7 +185,7 @@ def _layout(raw: bytes, kind: str) -> _Layout | None:
 
     def string(pos):
         pos += -pos % 4
-        (length,) = _U32.unpack_from(body, pos)
+        (length,) = U32.unpack_from(body, pos)
         if length == 0 or pos + 4 + length > len(body):
             raise ValueError("string out of bounds")
         fixed[4 + pos:4 + pos + 4 + length] = True
@@ -241,7 +194,7 @@ def _layout(raw: bytes, kind: str) -> _Layout | None:
     def doubles(pos, count=None):
         if count is None:
             pos += -pos % 4
-            (count,) = _U32.unpack_from(body, pos)
+            (count,) = U32.unpack_from(body, pos)
             fixed[4 + pos:4 + pos + 4] = True
             pos += 4
         if count:
@@ -255,7 +208,7 @@ def _layout(raw: bytes, kind: str) -> _Layout | None:
         pos = string(8)  # after the stamp: frame_id
         if kind == "joint_state":
             pos += -pos % 4
-            (count,) = _U32.unpack_from(body, pos)
+            (count,) = U32.unpack_from(body, pos)
             if count > len(body):
                 raise ValueError("name count out of bounds")
             fixed[4 + pos:4 + pos + 4] = True

@@ -126,8 +126,8 @@ class Gen3DriverNode(Node):
         self._pub_diag = pub(DiagnosticArray, "/diagnostics", qos_for("/diagnostics"))
         self._pub_clock = pub(Clock, "/clock", qos_for("/clock")) if self.lockstep else None
         self._truth = values["publish_ground_truth"]
-        self._ft_truth_io = WrenchIO("ft_frame")
         if self._truth:
+            self._ft_truth_io = WrenchIO("ft_frame")
             self._pub_tau_e = pub(JointState, "/sim/external_torque", qos_for("/sim/external_torque"))
             self._pub_ft = pub(WrenchStamped, "/sim/ft_wrench", qos_for("/sim/ft_wrench"))
         sub = self.create_subscription

@@ -10,8 +10,7 @@ Three measurements, each on its own ROS domain:
    with its stamp at the driver, late ones included; p50 / p90 / p99 / max over the answered
    steps), ``deadline_hit_fraction`` (steps whose answering command arrived before the next
    step), ``unanswered_fraction`` (steps no command answered within 200 steps), ``qp_us`` and
-   ``dynamics_us`` (p50, p99), and
-   the CPU each process used (% of one core, from /proc).
+   ``dynamics_us`` (p50, p99), and the CPU each process used (% of one core, from /proc).
 2. **Lockstep** (``bringup --mode lockstep``, four processes): ``lockstep_realtime_factor``,
    simulated seconds per wall second of a ``--lockstep-seconds`` scenario.
 3. **Offline**: ``offline_realtime_factor``, the cores (simulation, estimator, controller)

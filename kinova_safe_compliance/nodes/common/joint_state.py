@@ -11,59 +11,25 @@ so every message is read exactly as rclpy would and :meth:`JointStateIO.read` ch
 
 from __future__ import annotations
 
-import struct
 from array import array as pyarray
-from typing import NamedTuple
 
 import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
+from kinova_safe_compliance.cdr import CDR_LE, STAMP, U32, DecodedJointState, Header, Stamp, cdr_string
 from kinova_safe_compliance.description import JOINT_NAMES
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
-_CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
-_U32 = struct.Struct("<I")
-_STAMP = struct.Struct("<iI")
+__all__ = ["DecodedJointState", "Header", "JointStateError", "JointStateIO", "Stamp"]
+
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
 _FIELDS = ("position", "velocity", "effort")
 
 
-class Stamp(NamedTuple):
-    """builtin_interfaces/Time of a decoded message."""
-
-    sec: int
-    nanosec: int
-
-
-class Header(NamedTuple):
-    """std_msgs/Header of a decoded message."""
-
-    stamp: Stamp
-    frame_id: str
-
-
-class DecodedJointState(NamedTuple):
-    """A JointState read from CDR bytes: the fields JointStateIO reads (arrays read-only)."""
-
-    header: Header
-    name: list
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-
-
-def _cdr_string(text: str) -> bytes:
-    """A CDR string (at a 4-aligned offset): its length with the NUL, its bytes, the NUL."""
-    data = text.encode("utf-8") + b"\0"
-    return _U32.pack(len(data)) + data
-
-
 def _pad(pos: int, alignment: int) -> bytes:
     return b"\0" * (-pos % alignment)
-
-__all__ = ["DecodedJointState", "Header", "JointStateError", "JointStateIO", "Stamp"]
 
 
 class JointStateError(KinovaSafeComplianceError):
@@ -80,10 +46,10 @@ class JointStateIO:
     def __init__(self, joints: tuple[str, ...] = JOINT_NAMES):
         self.joints = list(joints)
         self.n = len(joints)
-        names, pos = _U32.pack(self.n), 4
+        names, pos = U32.pack(self.n), 4
         for joint in self.joints:
             names += _pad(pos, 4)
-            names += _cdr_string(joint)
+            names += cdr_string(joint)
             pos = len(names)
         # The names as they follow a 4-aligned offset; padding inside them (a name whose length
         # + 1 is not a multiple of 4) may be uninitialised in a received message, which then
@@ -151,58 +117,63 @@ class JointStateIO:
         if layout is None:
             layout = self._layouts[key] = _layout(self._names_block, frame_id, key[1:], self.n)
         a, b, c, d = layout
-        return b"".join((_CDR_LE, _STAMP.pack(stamp.sec, stamp.nanosec), a, arrays[0], b, arrays[1], c,
+        return b"".join((CDR_LE, STAMP.pack(stamp.sec, stamp.nanosec), a, arrays[0], b, arrays[1], c,
                          arrays[2], d))
 
     def decode(self, raw: bytes):
         """A received JointState's CDR bytes as a message to :meth:`read`: a
         :class:`DecodedJointState` for a message with the contract's names (each array empty or
         n long), else rclpy's own ``deserialize_message``."""
-        n, size = self.n, len(raw)
-        if size >= 16 and raw[:2] == _CDR_LE[:2]:
-            (length,) = _U32.unpack_from(raw, 12)
-            pos = 16 + length
-            block = self._names_block
-            if length and pos <= size and raw[pos - 1] == 0:
-                pos += -pos % 4  # raw offset = body offset + 4: the same 4-alignment
-                if raw[pos:pos + len(block)] == block:
-                    pos += len(block)
-                    arrays = []
-                    for _ in _FIELDS:
-                        pos += -pos % 4
-                        if pos + 4 > size:
-                            break
-                        (count,) = _U32.unpack_from(raw, pos)
-                        pos += 4
-                        if count == 0:
-                            arrays.append(_EMPTY)
-                            continue
-                        pos += -(pos - 4) % 8  # doubles 8-aligned in the body
-                        if count != n or pos + 8 * n > size:
-                            break
-                        arrays.append(np.frombuffer(raw, "<f8", n, pos))
-                        pos += 8 * n
-                    # rmw's serialized length may end with up to 4 bytes of slack per empty array
-                    if len(arrays) == 3 and pos <= size < pos + 16:
-                        try:
-                            frame_id = raw[16:16 + length - 1].decode("utf-8")
-                        except UnicodeDecodeError:
-                            frame_id = None
-                        if frame_id is not None:
-                            return DecodedJointState(Header(Stamp(*_STAMP.unpack_from(raw, 4)), frame_id),
-                                                     self.joints, *arrays)
-        return deserialize_message(raw, JointState)
+        decoded = self._read_contract_layout(raw)
+        return decoded if decoded is not None else deserialize_message(raw, JointState)
+
+    def _read_contract_layout(self, raw: bytes) -> DecodedJointState | None:
+        """The direct path of :meth:`decode`; None where the bytes are not laid out like a
+        contract message (another encapsulation or names, an array neither empty nor n long)."""
+        n, size, block = self.n, len(raw), self._names_block
+        if size < 16 or raw[:2] != CDR_LE[:2]:
+            return None
+        (length,) = U32.unpack_from(raw, 12)
+        pos = 16 + length
+        if not length or pos > size or raw[pos - 1] != 0:
+            return None
+        pos += -pos % 4  # raw offset = body offset + 4: the same 4-alignment
+        if raw[pos:pos + len(block)] != block:
+            return None
+        pos += len(block)
+        arrays = []
+        for _ in _FIELDS:
+            pos += -pos % 4
+            if pos + 4 > size:
+                return None
+            (count,) = U32.unpack_from(raw, pos)
+            pos += 4
+            if count == 0:
+                arrays.append(_EMPTY)
+                continue
+            pos += -(pos - 4) % 8  # doubles 8-aligned in the body
+            if count != n or pos + 8 * n > size:
+                return None
+            arrays.append(np.frombuffer(raw, "<f8", n, pos))
+            pos += 8 * n
+        if not pos <= size < pos + 16:  # rmw's length may end with up to 4 bytes of slack per empty array
+            return None
+        try:
+            frame_id = raw[16:16 + length - 1].decode("utf-8")
+        except UnicodeDecodeError:
+            return None
+        return DecodedJointState(Header(Stamp(*STAMP.unpack_from(raw, 4)), frame_id), self.joints, *arrays)
 
 
 def _layout(names_block: bytes, frame_id: str, present: tuple[bool, bool, bool], n: int) -> tuple:
     """The fixed bytes of a JointState around its three arrays: (a, b, c, d) with the body
     stamp + a + position + b + velocity + c + effort + d (a present array has n doubles)."""
-    chunks, chunk, pos = [], _cdr_string(frame_id), 8  # body offsets; the stamp is 0..8
+    chunks, chunk, pos = [], cdr_string(frame_id), 8  # body offsets; the stamp is 0..8
     pos += len(chunk)
     chunk += _pad(pos, 4) + names_block
     pos = 8 + len(chunk)
     for has in present:
-        head = _pad(pos, 4) + _U32.pack(n if has else 0)
+        head = _pad(pos, 4) + U32.pack(n if has else 0)
         pos += len(head)
         if has:
             head += _pad(pos, 8)
