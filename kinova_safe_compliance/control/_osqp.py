@@ -96,8 +96,9 @@ class OsqpWorkspace:
         if self._raw is None:
             self._osqp.update(q=self._q, u=self._u, Px=self._Px, Ax=self._Ax)
         else:
-            self._raw.update_data_vec(q=self._q, l=None, u=self._u)
-            self._raw.update_data_mat(P_x=self._Px, P_i=None, A_x=self._Ax, A_i=None)
+            # positional (q, l, u) and (P_x, P_i, A_x, A_i): pybind11 parses keywords slower
+            self._raw.update_data_vec(self._q, None, self._u)
+            self._raw.update_data_mat(self._Px, None, self._Ax, None)
 
     def solve(self) -> SolveResult:
         """Run OSQP, warm-started from the previous solution."""
@@ -106,7 +107,7 @@ class OsqpWorkspace:
             x, info = np.array(res.x, dtype=float), res.info
         else:
             self._raw.solve()
-            x, info = np.array(self._raw.solution.x, dtype=float), self._raw.info
+            x, info = self._raw.solution.x, self._raw.info  # x: a new float64 array per access
         return SolveResult(x, str(info.status), int(info.status_val), int(info.iter),
                            float(info.run_time))
 

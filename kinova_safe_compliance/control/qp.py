@@ -12,8 +12,9 @@ keep the shape of mink/pink (compute_error / compute_jacobian / compute_qp_inequ
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import operator
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,9 +25,10 @@ from kinova_safe_compliance.control.exceptions import (
 __all__ = ["QPProblem", "QPSolver", "SolveResult", "build_qp", "compute_torque"]
 
 
-@dataclasses.dataclass(frozen=True)
-class QPProblem:
+class QPProblem(NamedTuple):
     """min ½ xᵀ P x + qᵀ x  s.t.  G x ≤ h, on x = q̈ʳ [rad/s²] (eq. (24)).
+
+    Immutable; a named tuple because one is made every tick (a third of a frozen dataclass).
 
     Attributes:
         P: (nv x nv) symmetric Hessian; q: (nv) linear term.
@@ -88,7 +90,7 @@ def build_qp(state, tasks, constraints=(), regularization: float = 1e-9) -> QPPr
     G, h, rows, capacity = _stack_constraints(state, constraints)
     P += P.T  # P exactly symmetric (OSQP reads its upper triangle): ½ (P + Pᵀ) in two steps
     P *= 0.5
-    return QPProblem(P=P, q=q, G=G, h=h, constraint_rows=rows, row_capacity=capacity)
+    return QPProblem(P, q, G, h, rows, capacity)
 
 
 _SCALED_IDENTITY = {}
@@ -107,21 +109,42 @@ def _scaled_identity(nv: int, scale: float) -> np.ndarray:
 def _stack_constraints(state, constraints):
     """(G, h, ((constraint, rows), ...), reserved rows) of every constraint, in order."""
     nv = state.nv
-    G_blocks, h_blocks, rows, start, capacity = [], [], [], 0, 0
+    G_blocks, h_blocks, sizes = [], [], []
     for constraint in constraints:
         G, h = constraint.compute_qp_inequalities(state)
-        if G.shape[1:] != (nv,) or h.shape != G.shape[:1]:
+        shape = G.shape
+        if len(shape) != 2 or shape[1] != nv or h.shape != shape[:1]:
             raise ConstraintDefinitionError(
-                f"{constraint!r} returned G {G.shape} and h {h.shape}; expected (m, {nv}) and (m,)")
-        m = G.shape[0]
+                f"{constraint!r} returned G {shape} and h {h.shape}; expected (m, {nv}) and (m,)")
         G_blocks.append(G)
         h_blocks.append(h)
+        sizes.append(shape[0])
+    if not G_blocks:
+        return np.zeros((0, nv)), np.zeros(0), (), 0
+    rows, capacity = _row_layout(state, constraints, sizes)
+    return np.concatenate(G_blocks), np.concatenate(h_blocks), rows, capacity
+
+
+_LAST_LAYOUT = [None, None, None, None]  # spec, constraints, sizes, (rows, capacity)
+
+
+def _row_layout(state, constraints, sizes: list):
+    """((constraint, rows), ...) and the reserved rows for blocks of these sizes, remembered
+    for the last (spec, constraints, sizes): a tick's layout is almost always the last one's,
+    and then no slice is built."""
+    constraints = tuple(constraints)
+    spec, last_constraints, last_sizes, layout = _LAST_LAYOUT
+    if (spec is state.spec and last_sizes == sizes and len(last_constraints) == len(constraints)
+            and all(map(operator.is_, last_constraints, constraints))):
+        return layout
+    rows, start, capacity = [], 0, 0
+    for constraint, m in zip(constraints, sizes):
         rows.append((constraint, slice(start, start + m)))
         start += m
         capacity += max(constraint.max_rows(state), m)
-    if not G_blocks:
-        return np.zeros((0, nv)), np.zeros(0), (), 0
-    return np.concatenate(G_blocks), np.concatenate(h_blocks), tuple(rows), capacity
+    layout = (tuple(rows), capacity)
+    _LAST_LAYOUT[:] = (state.spec, constraints, list(sizes), layout)
+    return layout
 
 
 def compute_torque(state, qdd_r: np.ndarray) -> np.ndarray:

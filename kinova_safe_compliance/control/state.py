@@ -93,7 +93,7 @@ class ControlState:
             DynamicsError: on an unknown frame.
             InvalidControlState: before the first :meth:`update`.
         """
-        return self._cached("pose", frame, "world", self.dynamics.frame_pose)
+        return self._frame_terms(frame, "world")[0]
 
     def frame_jacobian(self, frame: str, reference: str = "world") -> np.ndarray:
         """Frame Jacobian (6x7, rows [linear; angular]); "world": origin at the frame, base axes.
@@ -102,7 +102,7 @@ class ControlState:
             DynamicsError: on an unknown frame or reference.
             InvalidControlState: before the first :meth:`update`.
         """
-        return self._cached("jac", frame, reference, self.dynamics.frame_jacobian)
+        return self._frame_terms(frame, reference)[1]
 
     def frame_jacobian_dot_v(self, frame: str, reference: str = "world") -> np.ndarray:
         """J̇ q̇ (6, [m/s²; rad/s²]): the frame's classical acceleration at q̈ = 0.
@@ -111,17 +111,25 @@ class ControlState:
             DynamicsError: on an unknown frame or reference.
             InvalidControlState: before the first :meth:`update`.
         """
-        return self._cached("jdv", frame, reference, self.dynamics.frame_jacobian_dot_v)
+        return self._frame_terms(frame, reference)[2]
 
-    def _cached(self, kind: str, frame: str, reference: str, query):
-        key = (kind, frame, reference)
+    def _frame_terms(self, frame: str, reference: str) -> tuple:
+        """(⁰T, J, J̇ q̇) of a frame, all three computed at its first query of the tick.
+
+        A task that uses a frame asks for all three (a pose task does), and one cache miss
+        instead of three saves ~5 µs a tick at 1 kHz; a lone pose query pays ~2 µs extra.
+        """
+        key = (frame, reference)
         value = self._frames.get(key)
         if value is None:
             if self.terms is None:
                 raise InvalidControlState(
                     "ControlState: call update(q, v, tau_ext) before queries")
-            value = query(frame) if kind == "pose" else query(frame, reference)
-            value.setflags(write=False)  # shared by every task this tick
+            dynamics = self.dynamics
+            value = (dynamics.frame_pose(frame), dynamics.frame_jacobian(frame, reference),
+                     dynamics.frame_jacobian_dot_v(frame, reference))
+            for array in value:
+                array.setflags(write=False)  # shared by every task this tick
             self._frames[key] = value
         return value
 

@@ -107,33 +107,35 @@ class Gen3Dynamics:
         Raises:
             DynamicsError: if q or q̇ is not 7 finite values.
         """
-        q = self._check("q", q)
-        v = self._check("v", v)
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        if q.shape != (7,) or v.shape != (7,) or not math.isfinite(sum(q.tolist())
+                                                                   + sum(v.tolist())):
+            q, v = self._check("q", q), self._check("v", v)  # raises, or passes an overflow
         key = (q.tobytes(), v.tobytes())
         if key == self._key:
             return self._terms
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self._zeros)  # a = 0: frame accel = J̇ q̇
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        pin.computeJointJacobians(model, data)  # from the placements just computed
+        # frame placements are updated per query, for the one frame asked (frame_pose)
         # The WORLD convention fills the whole matrix, exactly symmetric (LOCAL: the upper half).
         M = pin.crba(model, data, q, pin.Convention.WORLD)
         C = pin.computeCoriolisMatrix(model, data, q, v)
         g = pin.computeGeneralizedGravity(model, data, q)
-        terms = DynamicsTerms(
-            M_link=M, M_motor=M + self._armature_matrix, C=C, Cv=C.dot(v), CTv=v.dot(C), g=g,
-            p=M.dot(v),
-        )
+        # positional, in the field order (M_link, M_motor, C, Cv, CTv, g, p): cheaper by keyword
+        terms = DynamicsTerms(M, M + self._armature_matrix, C, C.dot(v), v.dot(C), g, M.dot(v))
         self._q, self._key, self._terms = q, key, terms
         return terms
 
     def frame_pose(self, frame: str) -> np.ndarray:
         """Homogeneous transform ⁰T_frame (4x4, [m]) at the last computed q."""
-        return self.data.oMf[self._frame_id(frame)].homogeneous  # a new array (Pinocchio 4)
+        # oMf = oMi · placement for this frame only; half the cost of indexing data.oMf
+        return pin.updateFramePlacement(self.model, self.data, self._frame_id(frame)).homogeneous
 
     def frame_rotation(self, frame: str) -> np.ndarray:
         """⁰R_frame (3x3), the rotation of :meth:`frame_pose`, at the last computed q."""
-        return self.data.oMf[self._frame_id(frame)].rotation.copy()
+        placement = pin.updateFramePlacement(self.model, self.data, self._frame_id(frame))
+        return placement.rotation.copy()
 
     def frame_jacobian(self, frame: str, reference: str = "world") -> np.ndarray:
         """Frame Jacobian J (6x7, rows [linear; angular]) at the last computed q.
@@ -141,14 +143,21 @@ class Gen3Dynamics:
         ``reference="world"``: origin at the frame, axes of the base frame (what MuJoCo's
         mj_jacSite/mj_jacBody return); ``"local"``: the frame's own axes.
         """
-        return pin.getFrameJacobian(self.model, self.data, self._frame_id(frame),
-                                    self._reference(reference))  # a new array (Pinocchio 4)
+        frame_id, ref = self._frame_and_reference(frame, reference)
+        return pin.getFrameJacobian(self.model, self.data, frame_id, ref)  # a new array
 
     def frame_jacobian_dot_v(self, frame: str, reference: str = "world") -> np.ndarray:
         """J̇ q̇ (6, [m/s^2; rad/s^2]): the frame's classical acceleration when q̈ = 0."""
-        acc = pin.getFrameClassicalAcceleration(self.model, self.data, self._frame_id(frame),
-                                                self._reference(reference))
+        frame_id, ref = self._frame_and_reference(frame, reference)
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, frame_id, ref)
         return acc.vector.copy()  # [linear; angular]
+
+    def _frame_and_reference(self, frame: str, reference: str):
+        """(frame id, Pinocchio reference frame); raises as _frame_id and _reference do."""
+        frame_id, ref = self._frame_ids.get(frame), _REFERENCES.get(reference)
+        if frame_id is None or ref is None or self._q is None:  # the checks, with their errors
+            return self._frame_id(frame), self._reference(reference)
+        return frame_id, ref
 
     def _frame_id(self, frame: str) -> int:
         if self._q is None:
@@ -169,7 +178,6 @@ class Gen3Dynamics:
 
     @staticmethod
     def _check(name: str, x) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
         # A Python float sum is NaN or inf if any entry is; only an overflow needs the exact test.
         if x.shape != (7,) or not (math.isfinite(sum(x.tolist())) or np.isfinite(x).all()):
             raise DynamicsError(f"{name} must be 7 finite values, got {x!r}")

@@ -82,6 +82,21 @@ class JointLimitDamper(Constraint):
         self._inside = None  # 2 n_limited flags, upper sides first (the order of xi.ravel())
         self._joints = None  # indices of the limited joints
 
+    @property
+    def xi(self):
+        """ξ [rad/s], (2, n_limited), read-only (None before the first tick); see the class."""
+        return self._xi
+
+    @xi.setter
+    def xi(self, value) -> None:
+        # the array and the Python floats the 1 kHz path reads are set together
+        if value is None:
+            self._xi = self._xi_list = None
+            return
+        self._xi = np.array(value, dtype=float).reshape(2, -1)
+        self._xi.flags.writeable = False
+        self._xi_list = self._xi.ravel().tolist()
+
     def distances(self, state) -> np.ndarray:
         """d (2 x nv) [rad]: row 0 q⁺ − q, row 1 q − q⁻ (eq. (15)); +inf on continuous joints."""
         joints = self._limited(state)
@@ -99,17 +114,23 @@ class JointLimitDamper(Constraint):
         d_i, d_s = self.d_i, self.d_s
         d = self._distances(state.q.tolist())
         active = [x < d_i for x in d]
-        if not any(active):
+        if True not in active:
             self._inside = active
             return self._empty
         v = state.v.tolist()
-        approach = [v[j] for j in self._index] + [-v[j] for j in self._index]  # u_j
+        approach = [v[j] if upper else -v[j] for j, _, upper in self._sides]  # u_j
         self._update_xi(d, approach, active)
-        xi, lam = self.xi.ravel().tolist(), 1.0 / state.dt if self.gain is None else self.gain
-        rows = [n for n, a in enumerate(active) if a]
+        xi, lam = self._xi_list, 1.0 / state.dt if self.gain is None else self.gain
+        rows = tuple([n for n, a in enumerate(active) if a])
         # q̇̄ᵈ = ξ (d − d_s)/(d_i − d_s) (18); h = λ_θ (q̇̄ᵈ − u_j) on the row ±e_jᵀ q̈ʳ ≤ h
         h = [(xi[n] * (d[n] - d_s) / (d_i - d_s) - approach[n]) * lam for n in rows]
-        return Inequalities(self._rows[rows], np.array(h))
+        G = self._row_blocks.get(rows)
+        if G is None:  # a few sets of sides occur; each block is made once (read-only)
+            if len(self._row_blocks) >= 64:
+                self._row_blocks.clear()
+            G = self._row_blocks[rows] = self._rows[list(rows)]
+            G.flags.writeable = False
+        return Inequalities(G, np.array(h))
 
     def _limited(self, state) -> np.ndarray:
         if self._joints is None:
@@ -118,26 +139,28 @@ class JointLimitDamper(Constraint):
             self.xi = np.full((2, n), self.xi_off)
             self._inside = [False] * (2 * n)
             self._index = [int(j) for j in self._joints]
-            self._limits = [(float(state.spec.q_max[j]), float(state.spec.q_min[j]))
-                            for j in self._index]
+            # (joint, limit, upper?) per side, upper sides first: the order of xi.ravel()
+            self._sides = ([(j, float(state.spec.q_max[j]), True) for j in self._index]
+                           + [(j, float(state.spec.q_min[j]), False) for j in self._index])
             # Row (side, k) of G: ±e_jᵀ for limited joint j = joints[k]; a tick picks the active.
             self._rows = np.zeros((2 * n, state.nv))
             self._rows[np.arange(2 * n), np.tile(self._joints, 2)] = np.repeat(_SIDES, n)
+            self._row_blocks = {}  # active rows (tuple) -> their G block
             self._empty = Inequalities(np.zeros((0, state.nv)), np.zeros(0))
             self._empty.G.flags.writeable = self._empty.h.flags.writeable = False
         return self._joints
 
     def _distances(self, q: list) -> list:
         """d [rad] of every (side, limited joint), upper sides first: q⁺ − q, then q − q⁻."""
-        return ([upper - q[j] for j, (upper, _) in zip(self._index, self._limits)]
-                + [q[j] - lower for j, (_, lower) in zip(self._index, self._limits)])
+        return [limit - q[j] if upper else q[j] - limit for j, limit, upper in self._sides]
 
     def _update_xi(self, d: list, approach: list, active: list) -> None:
         """Recompute ξ (16) where d_j has just crossed under d_i."""
-        entering = [a and not i for a, i in zip(active, self._inside)]
-        if any(entering):
-            xi, d_s = self.xi.ravel().tolist(), self.d_s
-            for n in (n for n, e in enumerate(entering) if e):
+        inside = self._inside
+        entering = [n for n, a in enumerate(active) if a and not inside[n]]
+        if entering:
+            xi, d_s = list(self._xi_list), self.d_s
+            for n in entering:
                 margin = d[n] - d_s
                 scale = (self.d_i - d_s) / max(margin, 1e-12) if margin > 0 else 0.0
                 xi[n] = scale * max(approach[n], 0.0) + self.xi_off

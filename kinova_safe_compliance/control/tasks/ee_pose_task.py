@@ -25,19 +25,22 @@ from kinova_safe_compliance.description import FRAMES
 __all__ = ["EePoseTask"]
 
 
-def _is_rigid(T: np.ndarray, tol: float = 1e-6) -> bool:
-    """True if T = [R p; 0 1] with R orthonormal and det R = +1 (within tol).
+def _rigid_parts(T: np.ndarray, tol: float = 1e-6):
+    """(Rᵀ, p) as nested lists if T = [R p; 0 1] with R orthonormal and det R = +1 (within
+    tol), else None.
 
     On Python floats: a feedforward target arrives every tick, and these 13 numbers cost less
     this way than a handful of numpy calls on 3x3 arrays.
     """
-    (a, b, c, _), (d, e, f, _), (g, h, i, _), (w, x, y, z) = T.tolist()
+    (a, b, c, p), (d, e, f, r), (g, h, i, s), (w, x, y, z) = T.tolist()
     error = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
                 abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
                 abs(a * c + d * f + g * i), abs(b * c + e * f + h * i),  # RᵀR − I
                 abs(w), abs(x), abs(y), abs(z - 1.0))  # bottom row − [0 0 0 1]
     det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    return error <= tol and det > 0
+    if not (error <= tol and det > 0):
+        return None
+    return [[a, d, g], [b, e, h], [c, f, i]], [p, r, s]
 
 
 class EePoseTask(Task):
@@ -63,8 +66,7 @@ class EePoseTask(Task):
         self.frame = frame
         super().__init__(6, weight, stiffness, damping, gamma)
         self.target_pose = None
-        self.target_twist = np.zeros(6)
-        self.target_accel = np.zeros(6)
+        self.target_twist = self.target_accel = self._zero
 
     def set_target(self, pose, twist=None, acceleration=None) -> None:
         """Set xᵒ(t): ⁰Tᵒ (4x4 [m]), ẋᵒ (6 [m/s; rad/s]), ẍᵒ (6 [m/s²; rad/s²]); all copied.
@@ -74,17 +76,17 @@ class EePoseTask(Task):
                 the previous target is then kept whole.
         """
         pose = as_array("EePoseTask", "pose", pose, (4, 4), InvalidTarget)
-        if not _is_rigid(pose):
+        parts = _rigid_parts(pose)
+        if parts is None:
             raise InvalidTarget(f"EePoseTask: pose must be a rigid transform, got {pose!r}")
-        zero = np.zeros(6)
-        twist = as_array("EePoseTask", "twist", zero if twist is None else twist, (6,),
-                         InvalidTarget)
-        accel = as_array("EePoseTask", "acceleration",
-                         zero if acceleration is None else acceleration, (6,), InvalidTarget)
+        # no feedforward: the shared zero, which the base class skips instead of subtracting
+        twist = self._zero if twist is None else as_array(
+            "EePoseTask", "twist", twist, (6,), InvalidTarget)
+        accel = self._zero if acceleration is None else as_array(
+            "EePoseTask", "acceleration", acceleration, (6,), InvalidTarget)
         # all checked: now switch the whole target at once
         self.target_pose, self.target_twist, self.target_accel = pose, twist, accel
-        self._target_Rt = pose[:3, :3].T.copy()
-        self._target_p = pose[:3, 3].copy()
+        self._target_Rt, self._target_p = np.array(parts[0]), np.array(parts[1])
 
     def set_target_from_state(self, state) -> None:
         """Hold the frame where it is at this tick (zero twist and acceleration)."""

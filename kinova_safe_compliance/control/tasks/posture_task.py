@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from kinova_safe_compliance.control._validation import as_array
 from kinova_safe_compliance.control.exceptions import InvalidTarget
 from kinova_safe_compliance.control.tasks.task import Task
-from kinova_safe_compliance.description import wrap_angle
 
 __all__ = ["PostureTask"]
+
+_TWO_PI = 2.0 * math.pi
 
 
 class PostureTask(Task):
@@ -37,6 +40,7 @@ class PostureTask(Task):
         self.target_q = None
         self._identity = np.eye(nv)
         self._identity.flags.writeable = False
+        self._continuous = None  # (spec.continuous, indices of the continuous joints)
 
     def set_target(self, q_star) -> None:
         """Set the reference posture q* [rad] (copied).
@@ -58,7 +62,19 @@ class PostureTask(Task):
         """
         if self.target_q is None:
             raise InvalidTarget("PostureTask: no target; call set_target() first")
-        return wrap_angle(state.q - self.target_q, state.spec.continuous)
+        e = state.q - self.target_q
+        if self._continuous is None or self._continuous[0] is not state.spec.continuous:
+            self._continuous = (state.spec.continuous,
+                                [int(j) for j in np.flatnonzero(state.spec.continuous)])
+        if self._continuous[1]:
+            # wrap_angle's formula, π − ((π − x) mod 2π), on the continuous joints' Python
+            # floats: Python's float % and np.mod round alike, so the result is bit for bit
+            # wrap_angle's, for a fifth of its numpy calls.
+            values = e.tolist()
+            for j in self._continuous[1]:
+                values[j] = math.pi - (math.pi - values[j]) % _TWO_PI
+            e = np.array(values)
+        return e
 
     def compute_jacobian(self, state) -> np.ndarray:
         """J_0 = I (nv x nv)."""

@@ -94,7 +94,8 @@ class Task(abc.ABC):
     stiffness = _gain_property("stiffness", "λ_k,2 per task axis [1/s²] (a copy).")
     damping = _gain_property("damping", "λ_k,1 per task axis [1/s] (a copy).")
     gamma = _gain_property("gamma", "γ_k per task axis (a copy); setting validates it "
-                                    "(InvalidGamma), so it can be changed live.", as_gamma)
+                                    "(InvalidGamma), so it can be changed live.", as_gamma,
+                           derived=lambda g: (("_yields", bool(g.any())),))
 
     @abc.abstractmethod
     def compute_error(self, state) -> np.ndarray:
@@ -126,7 +127,8 @@ class Task(abc.ABC):
 
     def _error_velocity(self, J: np.ndarray, state) -> np.ndarray:
         Jv = state.v if self.jacobian_is_identity else J.dot(state.v)
-        return Jv - self.target_velocity(state)
+        target = self.target_velocity(state)
+        return Jv if target is self._zero else Jv - target
 
     def compute_desired_error_acceleration(self, state) -> np.ndarray:
         """ë*_k = −λ_k,1 ė_k − λ_k,2 e_k (eq. (19))."""
@@ -139,20 +141,28 @@ class Task(abc.ABC):
         b_k = J̇_k q̇ − ẍᵒ − ë*_k − γ_k ⊙ (J_k q̈ᵉ).
         """
         J = self.compute_jacobian(state)  # asked once: ė_k reuses it
-        e_dot = self._error_velocity(J, state)
-        J_qdd_ext = state.qdd_ext if self.jacobian_is_identity else J.dot(state.qdd_ext)
-        b = (self.compute_jacobian_dot_v(state) - self.target_acceleration(state)
-             + self._damping * e_dot + self._stiffness * self.compute_error(state)
-             - self._gamma * J_qdd_ext)  # − ë*_k written out: one pass, same terms
+        # b = ((J̇_k q̇ − ẍᵒ) + λ_k,1 ė_k) + λ_k,2 e_k − γ_k J_k q̈ᵉ, summed in this order; a term
+        # that is exactly zero (the shared zero vector, γ_k = 0) is skipped, which leaves every
+        # sum bit for bit the same and saves a numpy call (~1 µs each at 1 kHz).
+        drift, accel = self.compute_jacobian_dot_v(state), self.target_acceleration(state)
+        if accel is not self._zero:
+            drift = drift - accel
+        b = self._damping * self._error_velocity(J, state)
+        if drift is not self._zero:
+            b = drift + b
+        b += self._stiffness * self.compute_error(state)
+        if self._yields:
+            b -= self._gamma * (state.qdd_ext if self.jacobian_is_identity
+                                else J.dot(state.qdd_ext))
         return J, b
 
     def compute_qp_objective(self, state) -> Objective:
         """w_k ‖J_k q̈ʳ + b_k‖² as ½ xᵀ H x + cᵀ x: H = 2 Jᵀ W J, c = 2 Jᵀ W b (eq. (24))."""
         J, b = self.compute_residual_terms(state)
         if self.jacobian_is_identity:  # H = 2 W (made when w_k is set), c = 2 W b
-            return Objective(H=self._weight2_diag, c=self._weight2 * b)
+            return Objective(self._weight2_diag, self._weight2 * b)  # (H, c)
         WJ = self._weight2_col * J
-        return Objective(H=J.T.dot(WJ), c=WJ.T.dot(b))
+        return Objective(J.T.dot(WJ), WJ.T.dot(b))
 
     def _gains_repr(self) -> str:
         def short(x):
