@@ -11,14 +11,12 @@ import socket
 from dataclasses import dataclass
 from enum import Enum
 
-import numpy as np
-
 from kinova_safe_compliance.rdt.codec import (
     MAX_BUFFER_SIZE, RDT_PORT, RdtCommand, RdtRecord, check_int, decode_request, encode_records)
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.status import encode_status
 from kinova_safe_compliance.rdt.transducer import Transducer
-from kinova_safe_compliance.rdt.units import clamp_int32
+from kinova_safe_compliance.rdt.units import INT32_MAX, INT32_MIN
 
 _C = RdtCommand
 _START = {_C.START_SINGLE_BLOCK_AXIA, _C.START_REALTIME, _C.START_BUFFERED, _C.START_MULTI_UNIT}
@@ -96,8 +94,8 @@ class SimulatedNetFt:
         self._client: tuple[str, int] | None = None
         self._mode, self._remaining, self._rdt_seq = StreamMode.IDLE, 0, 0
         self._ft_seq = check_int("ft_sequence_start", ft_sequence_start, 0, 2**32 - 1)
-        self._bias_counts = np.zeros(6, dtype=np.int64)
-        self._last_raw = np.zeros(6, dtype=np.int64)
+        self._bias_counts = (0,) * 6  # software bias [counts], Python ints
+        self._last_raw = [0] * 6
         self._pending: list[RdtRecord] = []
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -170,7 +168,7 @@ class SimulatedNetFt:
         elif command is _C.RESET_THRESHOLD_LATCH:
             self.monitor_latched = False
         else:  # SET_SOFTWARE_BIAS: zero the output at the current load, keep streaming
-            self._bias_counts = self._last_raw.copy()
+            self._bias_counts = tuple(self._last_raw)
 
     def publish(self, wrench) -> int:
         """Sample the transducer under the true ``wrench`` [N, N·m]; return records sent now.
@@ -178,16 +176,19 @@ class SimulatedNetFt:
         Raises:
             RdtError: ``wrench`` is not 6 finite numbers.
         """
-        raw = self.transducer.sample(wrench)
+        raw, saturated = self.transducer.sample_counts(wrench)  # Python ints: 1 kHz path
         self._ft_seq = (self._ft_seq + self._ft_step) % 2**32  # runs whether streaming or not
-        self._last_raw = raw.counts
+        self._last_raw = raw
         if self._mode is StreamMode.IDLE:
             return 0
-        out = clamp_int32(raw.counts - self._bias_counts)
-        status = encode_status(self.transducer.device, saturated=raw.saturated or out.clamped,
+        # raw − bias, clamped to int32 (exact on ints, as clamp_int32 is on these values)
+        out = [c - b for c, b in zip(raw, self._bias_counts)]
+        counts = tuple([INT32_MIN if c < INT32_MIN else INT32_MAX if c > INT32_MAX else c
+                        for c in out])
+        status = encode_status(self.transducer.device,
+                               saturated=saturated or counts != tuple(out),
                                monitor_latched=self.monitor_latched)
         self._rdt_seq = (self._rdt_seq + 1) % 2**32
-        counts = tuple(int(c) for c in out.counts)
         self._pending.append(RdtRecord(self._rdt_seq, self._ft_seq, status, counts))
         finished = self._remaining == 1  # sample_count reached; 0 means until stopped
         self._remaining = max(self._remaining - 1, 0)

@@ -7,6 +7,7 @@ software bias. Tool transform and the box's low-pass filter are not modelled.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -19,6 +20,7 @@ from kinova_safe_compliance.rdt.units import (
 # Approximate Mini58 (SI-700-30) ratings [N, N, N, N·m, N·m, N·m]: Fxy 700 N and T 30 N·m as the
 # calibration name says; Fz is an assumption, kept at 1400 N so 1.1 × range × 1e6 fits int32.
 MINI58_RANGES = (700.0, 700.0, 1400.0, 30.0, 30.0, 30.0)
+_NOISE_BLOCK = 256  # noise draws made at once [samples]
 
 
 class TransducerSample(NamedTuple):
@@ -48,7 +50,8 @@ class Transducer:
             ranges: Calibrated ranges (cfgmr) for the saturation rule [N, N, N, N·m, N·m, N·m].
             noise_std: Standard deviation of additive noise per axis [N, N·m]; ``None`` = none.
             sensor_bias: Constant offset added to the true wrench [N, N·m]; ``None`` = zero.
-            rng: Noise generator; ``None`` = ``np.random.default_rng(0)``, so runs repeat.
+            rng: Noise generator, this transducer's own (drawn ahead in blocks); ``None`` =
+                ``np.random.default_rng(0)``, so runs repeat.
             device: Whose saturation rule applies (per axis on the Net F/T, 105 % on the Axia).
 
         Raises:
@@ -68,6 +71,10 @@ class Transducer:
         self.rng = np.random.default_rng(0) if rng is None else rng
         self._noisy = bool(np.any(self.noise_std > 0))
         self._scale = counts_per_axis(counts_per_force, counts_per_torque)
+        # (bias, counts per unit, range) per axis as Python floats, for sample_counts
+        self._axes = tuple(zip(self.sensor_bias.tolist(), self._scale.tolist(),
+                               self.ranges.tolist()))
+        self._noise = []  # the rest of the current block of draws, newest first
 
     def sample(self, wrench) -> TransducerSample:
         """Read the transducer under the true ``wrench`` [N, N·m].
@@ -75,17 +82,54 @@ class Transducer:
         Raises:
             RdtError: ``wrench`` is not 6 finite numbers.
         """
-        # Once per simulation step: the validated factors are kept, and only the input is
-        # checked here (the general helpers re-validate everything, ~4x the cost).
-        measured = np.array(wrench, dtype=float)
-        if measured.shape != (6,) or not np.isfinite(measured).all():
+        counts, saturated = self.sample_counts(wrench)
+        return TransducerSample(np.array(counts, dtype=np.int64), saturated)
+
+    def sample_counts(self, wrench) -> tuple[list, bool]:
+        """:meth:`sample` as six Python ints and the saturation flag: what the box's 1 kHz
+        loop packs into a record.
+
+        On Python floats, in :meth:`sample`'s order of IEEE operations (bias, noise, scale,
+        round half to even, clamp to int32), so the counts are the same bit for bit; a dozen
+        numpy calls on 6 values cost ~25 µs a step here, this a fifth of that.
+
+        Raises:
+            RdtError: ``wrench`` is not 6 finite numbers.
+        """
+        values = np.asarray(wrench, dtype=float)
+        if values.shape != (6,):
             as_wrench(wrench)  # raises with the reason
-        measured += self.sensor_bias
-        if self._noisy:  # no draw without noise, so the stream stays exact
-            measured += self.rng.normal(0.0, self.noise_std)
-        rounded = np.rint(measured * self._scale)
-        counts = np.clip(rounded, INT32_MIN, INT32_MAX)
-        clamped = bool((counts != rounded).any())
-        saturated = clamped or (bool((np.abs(measured) > self.ranges).any()) if self.device is Device.NET_FT
-                                else is_saturated(measured, self.ranges, self.device))
-        return TransducerSample(counts.astype(np.int64), saturated)
+        w = values.tolist()
+        if not math.isfinite(sum(w)) and not all(map(math.isfinite, w)):
+            as_wrench(wrench)  # raises with the reason (a finite sum that overflowed passes)
+        noise = self._next_noise() if self._noisy else None  # no draw without noise
+        counts, clamped, over = [], False, False
+        for i, (x, (bias, scale, limit)) in enumerate(zip(w, self._axes)):
+            measured = x + bias
+            if noise is not None:
+                measured += noise[i]
+            scaled = measured * scale
+            if math.isinf(scaled):  # a huge finite input overflowed: clamped, as np.clip does
+                count, clamped = (INT32_MAX if scaled > 0 else INT32_MIN), True
+            else:
+                rounded = round(scaled)  # half to even, as np.rint
+                count = min(max(rounded, INT32_MIN), INT32_MAX)
+                clamped = clamped or count != rounded
+            over = over or abs(measured) > limit
+            counts.append(count)
+            w[i] = measured
+        if self.device is Device.NET_FT:
+            return counts, clamped or over
+        return counts, clamped or is_saturated(np.array(w), self.ranges, self.device)
+
+    def _next_noise(self) -> list:
+        """The next draw of N(0, noise_std) per axis [N, N·m], from blocks of _NOISE_BLOCK.
+
+        rng.normal(0, σ) is σ·z on rng's standard normals in order, so a block of standard
+        normals scaled by σ gives the same numbers, draw for draw; the generator is only
+        advanced further ahead (it is this transducer's own).
+        """
+        if not self._noise:
+            block = self.noise_std * self.rng.standard_normal((_NOISE_BLOCK, 6))
+            self._noise = block.tolist()[::-1]  # popped from the end: oldest first
+        return self._noise.pop()

@@ -197,3 +197,30 @@ def test_start_up_objects_leave_the_collectors_view():
     finally:
         gc.unfreeze()
     assert gc.get_freeze_count() == 0
+
+
+_SIGNAL_IN_OK = """
+import threading, time, rclpy
+from rclpy.signals import SignalHandlerOptions
+from kinova_safe_compliance.nodes.common import main
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+context = rclpy.get_default_context()
+with context._lock:  # where the main thread is when Ctrl-C lands inside Context.ok()
+    main._shut_down(2, None)
+deadline = time.monotonic() + 5.0
+while rclpy.ok() and time.monotonic() < deadline:
+    time.sleep(0.01)
+print("shut down" if not rclpy.ok() else "still running")
+"""
+
+
+def test_ctrl_c_inside_context_ok_still_shuts_down():
+    """The signal handler may run while the main thread holds the context's lock: it must not
+    wait for that lock itself (it did, and a node then never stopped)."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    try:
+        out = subprocess.run([sys.executable, "-c", _SIGNAL_IN_OK], capture_output=True, text=True,
+                             timeout=30, env=env)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the signal handler deadlocked on the context's lock")
+    assert out.stdout.strip().endswith("shut down"), out.stdout + out.stderr

@@ -57,3 +57,41 @@ def test_bad_parameters_are_rejected(kwargs, message):
 def test_non_finite_wrench_is_rejected():
     with pytest.raises(RdtError, match=r"^wrench must be finite"):
         Transducer().sample([0, 0, np.inf, 0, 0, 0])
+
+
+def _numpy_sample(transducer, wrench, noise):
+    """The transducer's reading with numpy, as first written (bias, noise, scale, rint, clip)."""
+    measured = np.array(wrench, dtype=float) + transducer.sensor_bias
+    if noise is not None:
+        measured += noise
+    with np.errstate(over="ignore"):  # the 1e308 case overflows to inf, then clamps
+        rounded = np.rint(measured * transducer._scale)
+    counts = np.clip(rounded, -2**31, 2**31 - 1)
+    clamped = bool((counts != rounded).any())
+    if transducer.device is Device.NET_FT:
+        saturated = clamped or bool((np.abs(measured) > transducer.ranges).any())
+    else:
+        from kinova_safe_compliance.rdt.units import is_saturated
+        saturated = clamped or is_saturated(measured, transducer.ranges, transducer.device)
+    return counts.astype(np.int64), saturated
+
+
+@pytest.mark.parametrize("device", [Device.NET_FT, Device.AXIA])
+def test_float_path_matches_the_numpy_formulas_bit_for_bit(device):
+    std = np.array([0.05, 0.05, 0.1, 0.001, 0.001, 0.002])
+    fast = Transducer(noise_std=std, sensor_bias=[0.3, -0.2, 1.0, 0.01, 0, -0.02],
+                      device=device, rng=np.random.default_rng(3), counts_per_torque=2e7)
+    draws = np.random.default_rng(3)  # the same stream, drawn one sample at a time
+    rng = np.random.default_rng(9)
+    specials = [[0.0] * 6, [-0.0] * 6, [0.5e-6] * 6, [1.5e-6] * 6, [2.5e-6] * 6,
+                [1e300, -1e300, 1e308, 0, 0, 0], [2147.0, -2148.0, 699.9, 29.9, -30.1, 0.0]]
+    seen = set()
+    for k in range(1500):  # past several blocks of draws
+        wrench = specials[k] if k < len(specials) else rng.normal(scale=rng.choice(
+            [1e-6, 1.0, 100.0, 3000.0]), size=6)
+        expected = _numpy_sample(fast, wrench, draws.normal(0.0, std))
+        got = fast.sample(wrench)
+        np.testing.assert_array_equal(got.counts, expected[0])
+        assert got.saturated is expected[1]
+        seen.add(got.saturated)
+    assert seen == {True, False}

@@ -6,6 +6,7 @@ import gc
 import os
 import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -58,7 +59,11 @@ def _spin_profiled(nodes, executor, directory: str | None) -> None:
 
 
 def _shut_down(signum, frame) -> None:
-    rclpy.try_shutdown()
+    # Not in the handler itself: it runs between two bytecodes of the main thread, possibly inside
+    # rclpy's Context.ok(), which holds the context's lock (not reentrant) that try_shutdown takes
+    # too: it then waited for ever (a driver, which asks ok() every loop turn, once in a few
+    # stops never exited). A thread takes the lock as soon as the main thread lets go of it.
+    threading.Thread(target=rclpy.try_shutdown, name="shutdown", daemon=True).start()
 
 
 def run_node(node_class, args=None) -> int:
