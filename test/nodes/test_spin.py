@@ -224,3 +224,20 @@ def test_ctrl_c_inside_context_ok_still_shuts_down():
     except subprocess.TimeoutExpired:
         pytest.fail("the signal handler deadlocked on the context's lock")
     assert out.stdout.strip().endswith("shut down"), out.stdout + out.stderr
+
+
+_INSPECT_PRIMED = """
+import inspect
+from kinova_safe_compliance.nodes.common import main
+before = len(inspect.modulesbyfile)
+main.freeze_start_up_objects()
+print(before, inspect.getabsfile(main) in inspect.modulesbyfile)
+"""
+
+
+def test_start_up_fills_the_module_map_the_logger_walks():
+    """rclpy's logger finds its caller through inspect.getmodule; the first call in a process walks
+    every module (~35 ms, a stall in a 1 kHz loop), so start-up does it before the loop."""
+    out = subprocess.run([sys.executable, "-c", _INSPECT_PRIMED], capture_output=True, text=True,
+                         timeout=60)
+    assert out.stdout.split() == ["0", "True"], out.stdout + out.stderr

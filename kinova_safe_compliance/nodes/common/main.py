@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import inspect
 import os
 import signal
 import sys
@@ -34,7 +35,12 @@ def freeze_start_up_objects() -> None:
     """Collect once, then exempt everything alive (modules, models, the node) from later
     collections. A process holding MuJoCo, Pinocchio and rclpy has ~10⁵ long-lived objects; a
     full collection over them stalled the driver's loop ~90 ms (measured: one such gap early in
-    a run), now only the objects made since are ever scanned."""
+    a run), now only the objects made since are ever scanned.
+
+    Before that, inspect's module-by-file map is filled: rclpy's logger looks its caller up there,
+    and the first lookup in a process walks every loaded module (~35 ms measured: the first
+    warning of a run stalled the node's loop that long; ~1 ms once filled)."""
+    inspect.getmodule(freeze_start_up_objects.__code__)  # a code object: the full walk, once
     gc.collect()
     gc.freeze()
 
