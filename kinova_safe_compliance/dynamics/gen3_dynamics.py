@@ -100,7 +100,7 @@ class Gen3Dynamics:
         other state in between, it returns the same terms object without recomputing: an
         estimator and a controller that share one model in one process (and see the same joint
         state) pay for one computation, so a caller must not modify the arrays in place (none
-        does; marking them read-only would cost ~3 µs a call). Speed: six Pinocchio calls of
+        does; marking them read-only would cost ~3 µs a call). Speed: five Pinocchio calls of
         about 1 µs each, which return new arrays; the numpy work around them is kept to one
         operation per term, because on 7x7 arrays each call costs about 1 µs of overhead.
 

@@ -89,9 +89,10 @@ class Transducer:
         """:meth:`sample` as six Python ints and the saturation flag: what the box's 1 kHz
         loop packs into a record.
 
-        On Python floats, in :meth:`sample`'s order of IEEE operations (bias, noise, scale,
-        round half to even, clamp to int32), so the counts are the same bit for bit; a dozen
-        numpy calls on 6 values cost ~25 µs a step here, this a fifth of that.
+        On Python floats, with the IEEE operations of the numpy formulas in their order (bias,
+        noise, scale, round half to even, clamp to int32), so the counts are theirs bit for bit
+        (a test holds them side by side); a dozen numpy calls on 6 values cost ~25 µs a step
+        here, this a fifth of that.
 
         Raises:
             RdtError: ``wrench`` is not 6 finite numbers.
