@@ -14,13 +14,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CDR_LE", "DecodedJointState", "DecodedWrench", "Header", "STAMP", "Stamp", "U32", "Vector3",
+__all__ = ["CDR_LE", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32", "Vector3",
            "Wrench", "cdr_string", "read_wrench"]
 
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
 U32 = struct.Struct("<I")
 STAMP = struct.Struct("<iI")
-_SIX = struct.Struct("<6d")
+SIX = struct.Struct("<6d")  # a wrench: force then torque
 
 
 class Stamp(NamedTuple):
@@ -87,6 +87,6 @@ def read_wrench(raw: bytes) -> DecodedWrench | None:
         frame_id = raw[16:15 + length].decode("utf-8")
     except UnicodeDecodeError:
         return None
-    v = _SIX.unpack_from(raw, pos)
+    v = SIX.unpack_from(raw, pos)
     return DecodedWrench(Header(Stamp(*STAMP.unpack_from(raw, 4)), frame_id),
                          Wrench(Vector3(*v[:3]), Vector3(*v[3:])))

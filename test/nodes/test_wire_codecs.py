@@ -106,6 +106,10 @@ def test_wrench_encode_refuses_non_finite_and_short_wrenches():
         io.encode(STAMP, (0.0, float("nan"), 0.0, 0.0, 0.0, 0.0))
     with pytest.raises(WrenchValueError, match="refusing"):
         io.encode(STAMP, (0.0,) * 5)
+    with pytest.raises(WrenchValueError, match="refusing"):
+        io.encode(STAMP, (1e308, 1e308, float("inf"), 0.0, 0.0, 0.0))
+    huge = (1e308, 1e308, 0.0, 0.0, 0.0, 0.0)  # finite, though their sum overflows
+    assert WrenchIO.decode(io.encode(STAMP, huge)).wrench.force.x == 1e308
 
 
 def test_anything_but_little_endian_cdr_goes_to_rclpy(monkeypatch):

@@ -13,12 +13,10 @@ import struct
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 
-from kinova_safe_compliance.cdr import CDR_LE, STAMP, DecodedWrench, cdr_string, read_wrench
+from kinova_safe_compliance.cdr import CDR_LE, SIX, STAMP, DecodedWrench, cdr_string, read_wrench
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
 __all__ = ["DecodedWrench", "WrenchIO", "WrenchValueError"]
-
-_SIX = struct.Struct("<6d")
 
 
 class WrenchValueError(KinovaSafeComplianceError):
@@ -39,10 +37,12 @@ class WrenchIO:
             WrenchValueError: if the wrench is not six finite values.
         """
         try:
-            values = _SIX.pack(*wrench)
+            values = SIX.pack(*wrench)
         except (struct.error, TypeError) as error:
             raise WrenchValueError(f"refusing to publish wrench {wrench!r}: {error}") from None
-        if not math.isfinite(sum(_SIX.unpack(values))):
+        floats = SIX.unpack(values)
+        # a sum is NaN or inf if an entry is; only a finite sum that overflowed needs each one
+        if not math.isfinite(sum(floats)) and not all(map(math.isfinite, floats)):
             raise WrenchValueError(f"refusing to publish wrench {list(wrench)!r}")
         return b"".join((CDR_LE, STAMP.pack(stamp.sec, stamp.nanosec), self._middle, values))
 
