@@ -233,7 +233,7 @@ nodes:
       clock_mode: {type: string, default: realtime, choices: [realtime, lockstep], read_only: true,
                    description: "realtime: step every 1 ms of wall time; lockstep: step when the answering command arrived, publish /clock"}
       spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
-                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 20 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
       realtime_priority: {type: integer, default: 50, range: [0, 98], read_only: true,
                           description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
       timing_log_file: {type: string, default: "", read_only: true,
@@ -369,7 +369,7 @@ nodes:
       residual_gain: {type: double, default: 10.0, unit: 1/s, range: [0.01, 500.0], read_only: false,
                       description: "K_I of the momentum residual (eq. (3)); K_I * dt < 1"}
       spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
-                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 20 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
       realtime_priority: {type: integer, default: 40, range: [0, 98], read_only: true,
                           description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
       use_ft_sensor: {type: bool, default: true, read_only: false,
@@ -388,7 +388,7 @@ nodes:
       tasks.ee_pose.gamma: {type: double, default: 0.0, unit: "1", range: [0.0, 1.0], read_only: false,
                             description: "compliance gamma_k of the end-effector pose task (eq. (24)); 0 stiff, 1 compliant"}
       spin_mode: {type: string, default: waitset, choices: [waitset, executor], read_only: true,
-                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 5 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
+                  description: "waitset: the 1 kHz subscriptions on one persistent wait set, the rest on the executor every 20 ms (kinova_safe_compliance.nodes.common.spin); executor: rclpy's SingleThreadedExecutor for everything"}
       realtime_priority: {type: integer, default: 45, range: [0, 98], read_only: true,
                           description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
       timing_log_file: {type: string, default: "", read_only: true,
@@ -441,7 +441,9 @@ nodes:
       dt: {type: double, default: 0.001, unit: s, range: [0.0001, 0.1], read_only: true,
            description: "control period T_c (the joint-state period): gamma ramp step, default lambda_v and lambda_theta"}
       sync_timeout_s: {type: double, default: 0.0, unit: s, range: [0.0, 10.0], read_only: false,
-                       description: "lockstep: hold a joint state stamped t until the tau_hat_e stamped t arrives or this much wall time passes, then use the newest; 0: never wait, use the newest (realtime)"}
+                       description: "lockstep: hold a joint state until the tau_hat_e it pairs with (external_torque_pairing) arrives or this much wall time passes, then use the newest; 0: never wait, use the newest (realtime)"}
+      external_torque_pairing: {type: string, default: previous, choices: [previous, same], read_only: true,
+                                description: "lockstep (sync_timeout_s > 0): the tau_hat_e a joint state waits for. previous: the previous joint state's, one step old as in realtime (estimator and controller side by side; the first state gets 0); same: the one stamped like it (no delay, estimator and controller in series)"}
       external_torque_timeout_s: {type: double, default: 0.02, unit: s, range: [0.001, 10.0], read_only: false,
                                   description: "a joint state stamped more than this after the newest tau_hat_e is controlled with tau_hat_e = 0 (flagged stale, warned)"}
       joint_state_timeout_s: {type: double, default: 0.1, unit: s, range: [0.001, 10.0], read_only: false,

@@ -122,6 +122,8 @@ class OfflineLoop:
         if not result.ok:
             raise RuntimeError(f"start_torque_mode failed: {result.message}")
         self.tau = self.controller.tick(st.position, st.velocity, np.zeros(7))
+        self._previous = node_parameters("qp_controller")["external_torque_pairing"] == "previous"
+        self._tau_ext = np.zeros(7)  # the previous step's τ̂e (none before the first: 0)
         self.steps = 0
 
     def step(self, times: np.ndarray | None = None) -> None:
@@ -134,7 +136,9 @@ class OfflineLoop:
         t1 = clock()
         out = self.estimator.update(st.position, st.velocity, st.torque, (st.ft_wrench,))
         t2 = clock()
-        self.tau = self.controller.tick(st.position, st.velocity, out.tau_ext)
+        # The graph's pairing (qp_controller's external_torque_pairing): previous, τ̂e one step old.
+        tau_ext, self._tau_ext = (self._tau_ext, out.tau_ext) if self._previous else (out.tau_ext, None)
+        self.tau = self.controller.tick(st.position, st.velocity, tau_ext)
         t3, c3 = clock(), cpu()
         self.steps += 1
         if times is not None:

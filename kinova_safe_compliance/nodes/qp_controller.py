@@ -8,10 +8,16 @@ driver steps on exactly that stamp), with the measured position echoed (Kortex's
 rule) and τʳ as effort. The decisions it takes, and why:
 
 * Pairing with τ̂e. ``sync_timeout_s = 0`` (realtime): the newest τ̂e is used at once.
-  ``> 0`` (lockstep): a joint state stamped t waits for the τ̂e stamped t, so a run is
-  reproducible; it stops waiting after ``sync_timeout_s`` of wall time, when a τ̂e stamped later
-  has arrived (the matching one was skipped), when τ̂e is stale, when it is not used
-  (``use_external_torque`` false) or when too many joint states are held.
+  ``> 0`` (lockstep): a joint state waits for the τ̂e of a given stamp, so a run is reproducible.
+  With ``external_torque_pairing: previous`` (default) that is the previous joint state's τ̂e, one
+  step old, as in realtime, where the controller answers a state while the estimator is still
+  working on it: estimator and controller then run side by side, and the command path is the
+  controller alone (lockstep 1.6 → ~1.3 wall ms per step here, ``scripts/bench``). The first joint
+  state has no previous one and gets τ̂e = 0. With ``same`` it is the τ̂e of the same stamp (no
+  delay; the estimator and the controller in series). It stops waiting after ``sync_timeout_s``
+  of wall time, when a τ̂e stamped later has arrived (the matching one was skipped), when τ̂e is
+  stale, when it is not used (``use_external_torque`` false) or when too many joint states are
+  held.
 * τ̂e staleness is judged on stamps (joint-state stamp minus the newest τ̂e's stamp, or the first
   joint state's before any τ̂e), never on arrival, for reproducibility. A stale τ̂e is taken as 0:
   the controller then acts like one without an estimator instead of compensating an old force.
@@ -119,6 +125,7 @@ class _Sample:
     q: np.ndarray
     v: np.ndarray
     arrival: float  # perf_counter [s]
+    pair_ns: int | None  # lockstep: stamp of the τ̂e this state waits for (None: none, τ̂e = 0)
 
 
 def _stamp_ns(stamp) -> int:
@@ -185,6 +192,7 @@ class QpControllerNode(Node):
         super().__init__(NAME, **kwargs)
         self._params = ContractParameters(self, NAME, validator=_make_validator())
         self._applied = dict(self._params.values)
+        self._pair_same = self._applied["external_torque_pairing"] == "same"
         self._make_core(self._applied)
         self._io = JointStateIO()
         self.counters = Counters()
@@ -292,7 +300,8 @@ class QpControllerNode(Node):
             self._first_ns = stamp_ns
         self.counters.joint_states += 1
         self._last_js_arrival = time.monotonic()
-        self._pending.append(_Sample(msg.header.stamp, stamp_ns, q, v, arrival))
+        pair_ns = stamp_ns if self._pair_same else last
+        self._pending.append(_Sample(msg.header.stamp, stamp_ns, q, v, arrival, pair_ns))
         self._drain()
 
     def _on_external_torque(self, msg: JointState | bytes) -> None:
@@ -355,7 +364,7 @@ class QpControllerNode(Node):
         """Tick on the held joint states, oldest first, as soon as each may go."""
         while self._pending:
             sample = self._pending[0]
-            matched = self._tau.get(sample.stamp_ns)
+            matched = self._tau.get(sample.pair_ns)
             if matched is None and self._should_wait(sample):
                 break
             self._pending.popleft()
@@ -369,10 +378,10 @@ class QpControllerNode(Node):
 
     def _should_wait(self, sample: _Sample) -> bool:
         timeout = self._applied["sync_timeout_s"]
-        if (timeout <= 0.0 or not self._state.use_external_torque
+        if (timeout <= 0.0 or not self._state.use_external_torque or sample.pair_ns is None
                 or len(self._pending) > _MAX_PENDING or self._is_tau_stale(sample.stamp_ns)):
             return False
-        if self._newest_tau is not None and self._newest_tau[0] > sample.stamp_ns:
+        if self._newest_tau is not None and self._newest_tau[0] > sample.pair_ns:
             return False  # a later τ̂e came first: the matching one was skipped
         return time.perf_counter() - sample.arrival < timeout
 
@@ -393,6 +402,9 @@ class QpControllerNode(Node):
     def _external_torque(self, sample: _Sample, matched) -> np.ndarray:
         """τ̂e for this tick: the match, else the newest, else (stale or none) zero."""
         if self._applied["sync_timeout_s"] > 0.0 and self._state.use_external_torque:
+            if sample.pair_ns is None:  # the first state, paired with the previous: none yet
+                self._tick["external_torque_stale"] = False
+                return np.zeros(self._state.nv)
             if matched is not None:
                 self.counters.sync_matched += 1
             else:

@@ -144,7 +144,10 @@ class Loop(Peer):
     """
 
     def __init__(self, context, scenario_file, controller=None, tau_source="zero"):
-        params = {"spin_mode": "executor", "sync_timeout_s": 5.0, **(controller or {})}
+        # Same-stamp pairing: holding back τ̂e(k) then stops the loop at state k (with the default
+        # `previous` it would stop one state later, at k + 1).
+        params = {"spin_mode": "executor", "sync_timeout_s": 5.0, "external_torque_pairing": "same",
+                  **(controller or {})}
         self.controller = QpControllerNode(
             context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         super().__init__(context, "qp_controller_loop_peer", [self.controller])
@@ -471,7 +474,7 @@ def test_stale_external_torque_is_treated_as_zero_and_flagged(feeder, dyn):
 
 
 def test_lockstep_waits_for_the_external_torque_of_the_same_stamp(feeder, dyn):
-    h = feeder(sync_timeout_s=0.5, **STIFF)
+    h = feeder(sync_timeout_s=0.5, external_torque_pairing="same", **STIFF)
     g = gravity(dyn, HOME)
     np.testing.assert_allclose(h.step(0, TAU_HAT), g - TAU_HAT, atol=ATOL)
     # The joint state first: no command until its τ̂e comes, then with that τ̂e.
@@ -492,6 +495,30 @@ def test_lockstep_waits_for_the_external_torque_of_the_same_stamp(feeder, dyn):
     assert time.monotonic() - start < 0.4
     c = h.controller.counters
     assert (c.sync_matched, c.sync_missed, c.commands) == (2, 2, 4)
+
+
+def test_lockstep_pairs_a_state_with_the_previous_states_external_torque_by_default(feeder, dyn):
+    h = feeder(sync_timeout_s=0.5, **STIFF)
+    g = gravity(dyn, HOME)
+    # State 0 has no previous state: τ̂e = 0 at once, whatever τ̂e came before it, not stale.
+    h.send_tau(external_torque(0, 5.0 * TAU_HAT))
+    np.testing.assert_allclose(h.step(0), g, atol=ATOL)
+    # State 1 is answered with τ̂e(0) and does not wait for its own.
+    start = time.monotonic()
+    np.testing.assert_allclose(h.step(1), g - 5.0 * TAU_HAT, atol=ATOL)
+    assert time.monotonic() - start < 0.4
+    # State 2 waits for τ̂e(1), then uses it.
+    h.send_joint_state(joint_state(2))
+    h.executor.spin_once(timeout_sec=0.2)
+    assert stamp_ns(2) not in h.commands
+    h.send_tau(external_torque(1, 2.0 * TAU_HAT))
+    np.testing.assert_allclose(h.effort(2), g - 2.0 * TAU_HAT, atol=ATOL)
+    # τ̂e(2) never comes: state 3 waits sync_timeout_s, then takes the newest (τ̂e(1)).
+    start = time.monotonic()
+    np.testing.assert_allclose(h.step(3), g - 2.0 * TAU_HAT, atol=ATOL)
+    assert time.monotonic() - start >= 0.45
+    c = h.controller.counters
+    assert (c.sync_matched, c.sync_missed, c.external_torque_stale, c.commands) == (2, 1, 0, 4)
 
 
 def test_bad_joint_states_are_ignored_and_counted(feeder, dyn):
