@@ -45,7 +45,7 @@ from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, JointStateIO, qos_for, run_node
-from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
 from kinova_safe_compliance.nodes.common.wrench import WrenchIO
 from kinova_safe_compliance.nodes.driver_messages import kortex_status_message, stamp_from_ns
@@ -121,7 +121,8 @@ class Gen3DriverNode(Node):
 
     def _make_interfaces(self, values: dict) -> None:
         pub = self.create_publisher
-        self._pub_state = pub(JointState, "/gen3/joint_states", qos_for("/gen3/joint_states"))
+        self._pub_state = HotPublisher(pub(JointState, "/gen3/joint_states", qos_for("/gen3/joint_states")))
+        self.hot_publishers = [self._pub_state]  # in-process to a composed graph's nodes (spin.py)
         self._pub_status = pub(DiagnosticStatus, "/gen3/status", qos_for("/gen3/status"))
         self._pub_diag = pub(DiagnosticArray, "/diagnostics", qos_for("/diagnostics"))
         self._pub_clock = pub(Clock, "/clock", qos_for("/clock")) if self.lockstep else None

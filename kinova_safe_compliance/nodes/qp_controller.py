@@ -76,7 +76,7 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
-from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
 
 __all__ = ["Counters", "QpControllerNode", "main"]
@@ -213,7 +213,8 @@ class QpControllerNode(Node):
         self._flush_timer = None
         self._configure_flush_timer()
 
-        self._command_pub = self.create_publisher(JointState, COMMAND, qos_for(COMMAND))
+        self._command_pub = HotPublisher(self.create_publisher(JointState, COMMAND, qos_for(COMMAND)))
+        self.hot_publishers = [self._command_pub]  # in-process to a composed graph's driver (spin.py)
         self._status_pub = self.create_publisher(DiagnosticStatus, STATUS, qos_for(STATUS))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
         self.spin_mode, self.realtime_priority = self._applied["spin_mode"], self._applied["realtime_priority"]

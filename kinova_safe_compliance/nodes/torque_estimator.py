@@ -56,7 +56,7 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
-from kinova_safe_compliance.nodes.common.spin import hot_group
+from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.wrench import WrenchIO, WrenchValueError
 
 __all__ = ["Counters", "TorqueEstimatorNode", "WrenchError", "main"]
@@ -122,6 +122,9 @@ class TorqueEstimatorNode(Node):
 
         self._pubs = {topic: self.create_publisher(JointState, topic, qos_for(topic))
                       for topic in (EXTERNAL_TORQUE, RESIDUAL, FT_FILTERED)}
+        # τ̂e in-process to a composed graph's controller (spin.py)
+        self._pubs[EXTERNAL_TORQUE] = HotPublisher(self._pubs[EXTERNAL_TORQUE])
+        self.hot_publishers = [self._pubs[EXTERNAL_TORQUE]]
         self._ee_pub = self.create_publisher(WrenchStamped, EE_WRENCH, qos_for(EE_WRENCH))
         self._ee_io = WrenchIO(self._frame)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))

@@ -60,6 +60,7 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
+from kinova_safe_compliance.nodes.common.spin import HotPublisher
 from kinova_safe_compliance.nodes.common.wrench import WrenchIO
 from kinova_safe_compliance.rdt import RdtClient, RdtError, StatusLevel
 
@@ -173,7 +174,9 @@ class WrenchPublisherNode(Node):
         self._silent = False
         self._last_error = ""
 
-        self._pub = self.create_publisher(WrenchStamped, WRENCH, qos_for(WRENCH))
+        # In-process to a composed graph's estimator (nodes.common.spin), else DDS.
+        self._pub = HotPublisher(self.create_publisher(WrenchStamped, WRENCH, qos_for(WRENCH)))
+        self.hot_publishers = [self._pub]
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
         self.create_service(Trigger, "~/bias", self._on_bias)
         self._update_tool_subscription()
@@ -208,17 +211,40 @@ class WrenchPublisherNode(Node):
                 self.get_logger().error(f"RDT reader: {error!r}", throttle_duration_sec=1.0)
                 self._stopping.wait(0.01)  # no hot loop if the error repeats
 
-    def _receive(self) -> None:
+    def poll_on_loop(self):
+        """Give the socket to the :class:`~kinova_safe_compliance.nodes.common.spin.FastLoop` this
+        node shares with others (``bringup --composed``): the reader thread stops, and the loop
+        calls the returned function on each of its turns (non-blocking, ``poll_period_s`` kept).
+
+        In one process the thread cost the loop's thread more than its own work: each datagram
+        made it take the GIL in the middle of the others' ticks (the controller's QP took 327 µs at
+        the median against 169 µs with a drain every 5 ms, ``scripts/bench --composed``).
+        """
+        self._stopping.set()
+        self._reader.join(timeout=1.0)
+        self._stopping = threading.Event()  # the thread is done, the node is not: destroy_node closes
+        next_drain = 0.0
+
+        def poll() -> None:
+            nonlocal next_drain
+            now = time.monotonic()
+            if now >= next_drain and self._receive():
+                next_drain = now + self._poll_period
+        return poll
+
+    def _receive(self) -> bool:
+        """Drain the socket and publish; whether there was anything."""
         with self._lock:
             samples = self._client.drain_all()
             if not samples:
-                return
+                return False
             now = time.monotonic()
             self._last_sample, self._last_record_time = samples[-1], now
             # poll_period_s = 0 republishes every record, also those of a burst (a late wake-up
             # of this thread finds two or three); > 0 publishes the newest of each drain.
             for sample in samples if self._poll_period == 0.0 else samples[-1:]:
                 self._handle(sample, now)
+        return True
 
     def _handle(self, sample, now: float) -> None:
         if sample.status.level is StatusLevel.ERROR:

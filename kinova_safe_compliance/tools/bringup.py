@@ -9,8 +9,11 @@ on one executor instead.
 
 Mode overrides (``--mode``): lockstep sets the driver's ``clock_mode``, ``use_sim_time`` on the
 other nodes, stamp matching in the estimator and the controller, sequence stamps in the wrench
-publisher, so a run is reproducible, and no real-time priorities (nothing to gain, and on two cores
-they would starve a recorder); realtime sets the opposite and keeps the configured priorities.
+publisher, so a run is reproducible, no real-time priorities (nothing to gain, and on two cores
+they would starve a recorder) and niceness 5 (``--nice``): a lockstep graph runs as fast as the
+CPUs allow, and the processes next to it (a bag recorder, a test) must come first; realtime sets
+the opposite and keeps the configured priorities. ``--composed`` also delivers the 1 kHz topics
+in-process (:mod:`kinova_safe_compliance.nodes.common.spin`).
 
 Transport (``--transport``): ``shm`` (default) starts the nodes with Fast DDS's shared-memory
 transport only (``FASTDDS_BUILTIN_TRANSPORTS=SHM``), which the measurements in
@@ -46,6 +49,9 @@ GRAPH = {
     "gen3_driver": "Gen3DriverNode",
 }
 _SYNC_TIMEOUT_S = 0.5  # lockstep: how long a node waits for the matching upstream stamp
+# Lockstep nodes yield to normal-priority processes: the graph runs as fast as the CPUs allow, and a
+# bag recorder (best effort) that fell behind lost 8 % of the samples next to one busy process.
+_LOCKSTEP_NICE = 5
 
 
 def mode_overrides(mode: str, nodes=tuple(GRAPH)) -> dict[str, dict]:
@@ -99,12 +105,13 @@ def _forward(name: str, stream) -> None:
 class _Graph:
     """The node processes and their supervision."""
 
-    def __init__(self, env: dict | None = None):
+    def __init__(self, env: dict | None = None, nice: int = 0):
         self.procs: dict[str, subprocess.Popen] = {}
         self._env = env
+        self._nice = ["nice", "-n", str(nice)] if nice else []
 
     def start(self, name: str, params: list[str]) -> None:
-        args = [sys.executable, "-m", f"kinova_safe_compliance.nodes.{name}", "--ros-args"]
+        args = [*self._nice, sys.executable, "-m", f"kinova_safe_compliance.nodes.{name}", "--ros-args"]
         for path in params:
             args += ["--params-file", path]
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -190,9 +197,13 @@ def _use_transport(transport: str) -> None:
         del os.environ[key]
 
 
+def _niceness(args) -> int:
+    return args.nice if args.nice is not None else (_LOCKSTEP_NICE if args.mode == "lockstep" else 0)
+
+
 def _run_processes(files, args) -> int:
     _use_transport(args.transport)
-    graph = _Graph(dict(os.environ))
+    graph = _Graph(dict(os.environ), _niceness(args))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -228,6 +239,8 @@ def _run_composed(files, args) -> int:
     from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
 
     _use_transport(args.transport)
+    if _niceness(args):
+        os.nice(_niceness(args))
     ros_args = ["--ros-args"] + [a for name in files for path in files[name] for a in ("--params-file", path)]
     rclpy.init(args=ros_args)
     executor, nodes = SingleThreadedExecutor(), []
@@ -269,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config-dir", type=Path, default=None, help="default: the installed config/")
     parser.add_argument("-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                         help="override one parameter of one node (repeatable)")
+    parser.add_argument("--nice", type=int, default=None,
+                        help="niceness of the nodes (default: lockstep 5, so that a recorder or a test at normal "
+                             "priority keeps up with a graph that runs as fast as it can; realtime 0)")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: run)")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="[s] to wait for the graph")
     return parser

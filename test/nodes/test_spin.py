@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+import types
 
 import pytest
 import rclpy
@@ -22,10 +23,11 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Int64
 
 from kinova_safe_compliance.nodes.common.realtime import apply_realtime_priority
-from kinova_safe_compliance.nodes.common.spin import FastLoop, hot_group
+from kinova_safe_compliance.nodes.common.spin import FastLoop, HotPublisher, hot_group
 
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -146,6 +148,177 @@ def test_a_hot_subscription_outside_the_loop_group_is_refused(loop_context):
     with pytest.raises(ValueError, match="spin_mode"):
         hot_group("fast")
     node.destroy_node()
+
+
+class CountingPublisher:
+    """An rclpy publisher that counts what goes to DDS."""
+
+    def __init__(self, publisher):
+        self.publisher, self.sent = publisher, 0
+
+    def publish(self, msg):
+        self.sent += 1
+        self.publisher.publish(msg)
+
+    def __getattr__(self, name):
+        return getattr(self.publisher, name)
+
+
+LOCAL, REPLY = "local", "reply"  # topics, under a prefix of the test's own (discovery lingers)
+DEEP = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # nothing lost to an outsider
+
+
+class LocalNode(rclpy.node.Node):
+    """A node of a composed graph: hot raw subscriptions logging to ``events``, hot publishers;
+    ``source`` publishes 0, 1, 2, ... on /spin_test/local at its 2 ms deadline, up to ``count``;
+    with ``chain`` it publishes 0 there and each next one when the reply to the last comes (what
+    the lockstep driver does: a step, hence a state, per command)."""
+
+    def __init__(self, context, name, events, prefix, subscribe=(), publish=(), source=False, count=0,
+                 chain=False):
+        super().__init__(name, context=context)
+        self.prefix, self.chain = prefix, chain
+        self.spin_mode, self.events, self.sent = "waitset", events, 0
+        self.pubs = {topic: HotPublisher(CountingPublisher(self.create_publisher(Int64, prefix + topic, DEEP)))
+                     for topic in publish}
+        self.hot_publishers = list(self.pubs.values())
+        self.hot_subscriptions = [
+            self.create_subscription(Int64, prefix + topic, lambda data, t=topic: self._on(t, data), DEEP,
+                                     callback_group=hot_group("waitset"), raw=True) for topic in subscribe]
+        self.count, self._next = count, time.monotonic() if source else None
+
+    def _on(self, topic, data):
+        value = deserialize_message(data, Int64).data
+        self.events.append((self.get_name(), topic, value, threading.get_ident()))
+        if REPLY in self.pubs:  # answer at once, like the controller a joint state
+            self.pubs[REPLY].publish(serialize_message(Int64(data=value)))
+        if self.chain and topic == REPLY and self.sent < self.count:
+            self._publish_next()
+
+    def _publish_next(self):
+        self.pubs[LOCAL].publish(serialize_message(Int64(data=self.sent)))
+        self.sent += 1
+
+    def loop_deadline(self):
+        return self._next
+
+    def on_loop_deadline(self):
+        self._publish_next()
+        self._next = None if self.sent >= self.count or self.chain else self._next + 0.002
+
+
+def _composed(loop_context, events, count, prefix, chain=False):
+    """source → (answerer, listener) on /spin_test/local; answerer → source on /spin_test/reply."""
+    nodes = [LocalNode(loop_context, "spin_source", events, prefix, subscribe=[REPLY],
+                       publish=[LOCAL], source=True, count=count, chain=chain),
+             LocalNode(loop_context, "spin_answerer", events, prefix, subscribe=[LOCAL],
+                       publish=[REPLY]),
+             LocalNode(loop_context, "spin_listener", events, prefix, subscribe=[LOCAL])]
+    executor = SingleThreadedExecutor(context=loop_context)
+    for node in nodes:
+        executor.add_node(node)
+    return nodes, executor
+
+
+@pytest.mark.parametrize("outside_listener", [False, True])
+def test_nodes_on_one_loop_deliver_in_process_once_each_newest_first(loop_context, rclpy_context,
+                                                                      outside_listener):
+    events, count = [], 50
+    prefix = f"/spin_test/composed_{int(outside_listener)}/"
+    nodes, executor = _composed(loop_context, events, count, prefix)
+    source = nodes[0]
+    outside, peer, peer_exec = [], None, None
+    if outside_listener:  # another process's view: DDS must still carry every message
+        peer = rclpy.create_node("spin_test_outside", context=rclpy_context)
+        peer_exec = SingleThreadedExecutor(context=rclpy_context)
+        peer_exec.add_node(peer)
+        peer.create_subscription(Int64, prefix + LOCAL, lambda m: outside.append(m.data), DEEP)
+        # discovery on both sides: 2 in-process + 1 outside subscriber
+        _spin_until(peer_exec, lambda: source.pubs[LOCAL].get_subscription_count() >= 3,
+                    "the outside subscriber")
+    source._next = time.monotonic()  # start publishing now
+    thread = threading.Thread(target=FastLoop(nodes, executor).spin, daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + WAIT
+        while len(events) < 3 * count or (outside_listener and len(outside) < count):
+            assert time.monotonic() < deadline, f"{len(events)} events, {len(outside)} outside"
+            if peer_exec is not None:
+                peer_exec.spin_once(timeout_sec=0.01)
+            else:
+                time.sleep(0.01)
+        time.sleep(0.1)  # nothing more may come: no second delivery of a DDS copy
+    finally:
+        rclpy.try_shutdown(context=loop_context)
+        thread.join(timeout=5.0)
+    assert not thread.is_alive()
+    # Each message once per subscriber, in the loop thread, and what it causes first: the
+    # answerer's reply reaches the source before the listener gets the message.
+    assert [e[:3] for e in events] == [row for k in range(count) for row in (
+        ("spin_answerer", LOCAL, k), ("spin_source", REPLY, k),
+        ("spin_listener", LOCAL, k))]
+    assert {e[3] for e in events} == {thread.ident}
+    sent = source.pubs[LOCAL].publisher.sent
+    replies = nodes[1].pubs[REPLY].publisher.sent
+    if outside_listener:
+        assert sorted(outside) == list(range(count)) and sent == count  # DDS carried each once
+    else:
+        assert sent == 0  # nobody outside: DDS carried nothing
+    assert replies == 0
+    if peer is not None:
+        peer.destroy_node()
+    for node in nodes:
+        node.destroy_node()
+
+
+def test_in_process_messages_caused_by_a_delivery_keep_each_subscriptions_order(loop_context):
+    """Lockstep in one process: each reply makes the next message at once; the answerer is served
+    first every time, the listener (last in node order) afterwards, and still in order."""
+    events, count = [], 30
+    nodes, executor = _composed(loop_context, events, count, "/spin_test/chain/", chain=True)
+    thread = threading.Thread(target=FastLoop(nodes, executor).spin, daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + WAIT
+        while len(events) < 3 * count:
+            assert time.monotonic() < deadline, f"{len(events)} events"
+            time.sleep(0.01)
+    finally:
+        rclpy.try_shutdown(context=loop_context)
+        thread.join(timeout=5.0)
+    assert [e[:3] for e in events] == [row for k in range(count) for row in (
+        ("spin_answerer", LOCAL, k), ("spin_source", REPLY, k))] + [("spin_listener", LOCAL, k) for k in range(count)]
+    for node in nodes:
+        node.destroy_node()
+
+
+def test_a_hot_publisher_off_a_shared_loop_publishes_by_dds(loop_context):
+    events = []
+    nodes, executor = _composed(loop_context, events, 0, "/spin_test/off_loop/")
+    nodes[0]._next = None  # no deadline: only what the test publishes
+    local = nodes[0].pubs[LOCAL]
+    local.publish(serialize_message(Int64(data=3)))  # no loop: plain DDS
+    assert local.publisher.sent == 1
+    loop = FastLoop(nodes, executor)  # connected...
+    local.publish(serialize_message(Int64(data=4)))
+    assert local.publisher.sent == 1  # ...in-process only, until the loop ends
+    thread = threading.Thread(target=loop.spin, daemon=True)
+    thread.start()
+    answered = lambda: [e[2] for e in events if e[0] == "spin_answerer"]  # noqa: E731
+    deadline = time.monotonic() + WAIT
+    while sorted(answered()) != [3, 4]:  # 3 by DDS, the queued 4 in-process
+        assert time.monotonic() < deadline, f"the answerer got {answered()}"
+        time.sleep(0.01)
+    time.sleep(0.1)
+    rclpy.try_shutdown(context=loop_context)
+    thread.join(timeout=5.0)
+    assert not thread.is_alive()
+    assert sorted(answered()) == [3, 4]  # each once
+    local.publisher.publisher = types.SimpleNamespace(publish=lambda msg: None)  # context is down
+    local.publish(serialize_message(Int64(data=5)))
+    assert local.publisher.sent == 2  # the loop has ended: DDS again
+    for node in nodes:
+        node.destroy_node()
 
 
 def test_priority_zero_does_nothing_and_a_refusal_is_logged_not_raised(monkeypatch):

@@ -456,6 +456,25 @@ def test_shutdown_stops_the_stream_and_closes_the_socket(rig):
     assert fd >= 0 and node._client.fileno() == -1 and not node._reader.is_alive()
 
 
+def test_on_a_shared_loop_the_loop_drains_the_socket_and_shutdown_still_stops_the_stream(rig):
+    poll = rig.node.poll_on_loop()  # what a FastLoop of several nodes (bringup --composed) calls
+    assert not rig.node._reader.is_alive()  # the reader thread has handed the socket over
+    rig.spin_until(lambda: rig.box.mode is StreamMode.REALTIME)
+    rig.spin_until(lambda: rig.wrenches, every=lambda: (rig.box.publish(W), poll()))
+    rig.quiet()
+    for k in range(5):
+        n, truth = len(rig.wrenches), W + k
+        rig.box.publish(truth)
+        assert len(rig.wrenches) == n  # nothing without the loop's turn...
+        msg = rig.spin_until(lambda: rig.wrenches[n] if len(rig.wrenches) > n else None, every=poll)
+        assert np.max(np.abs(as_array(msg) - truth)) <= QUANTUM / 2 + 1e-12  # ...one per turn
+    node = rig.node
+    node.destroy_node()
+    rig.node_destroyed = True
+    rig.box.poll()
+    assert rig.box.mode is StreamMode.IDLE and node._client.fileno() == -1
+
+
 def test_read_netft_script_recovers_the_true_wrench(make_box):
     box = make_box()
     script = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "read_netft"),

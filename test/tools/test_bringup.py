@@ -56,6 +56,7 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
     assert all(len(m.effort) == 7 for m in got)
     nodes = descendants(proc.pid)
     assert len(nodes) == 4
+    assert [os.getpriority(os.PRIO_PROCESS, pid) for pid in nodes] == [os.getpriority(os.PRIO_PROCESS, 0)] * 4
     os.killpg(proc.pid, signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
@@ -81,6 +82,20 @@ def test_shared_memory_graph_comes_up_from_a_shell_without_a_discovery_range(spa
     with open(log, "w") as out:
         proc = spawn(bringup("--mode", "realtime", "--ready-timeout", "30"), stdout=out, env=env)
     _wait_for_graph_up(proc, log)
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=30) == 0, log.read_text()
+
+
+@pytest.mark.timeout(120)
+def test_lockstep_nodes_yield_to_processes_at_normal_priority(spawn, tmp_path):
+    log = tmp_path / "bringup.log"
+    with open(log, "w") as out:
+        proc = spawn(bringup("--mode", "lockstep"), stdout=out)
+    _wait_for_graph_up(proc, log)
+    nodes = descendants(proc.pid)
+    assert len(nodes) == 4
+    # niceness 5 above this process's: a recorder next to the graph keeps up (see bringup)
+    assert [os.getpriority(os.PRIO_PROCESS, pid) for pid in nodes] == [os.getpriority(os.PRIO_PROCESS, 0) + 5] * 4
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=30) == 0, log.read_text()
 
