@@ -11,8 +11,9 @@ Three measurements, each on its own ROS domain:
    steps), ``deadline_hit_fraction`` (steps whose answering command arrived before the next
    step), ``unanswered_fraction`` (steps no command answered within 200 steps), ``qp_us`` and
    ``dynamics_us`` (p50, p99), and the CPU each process used (% of one core, from /proc).
-2. **Lockstep** (``bringup --mode lockstep``, four processes): ``lockstep_realtime_factor``,
-   simulated seconds per wall second of a ``--lockstep-seconds`` scenario.
+2. **Lockstep** (``bringup --mode lockstep``, four processes, or one with ``--composed``):
+   ``lockstep_realtime_factor``, simulated seconds per wall second of a ``--lockstep-seconds``
+   scenario.
 3. **Offline**: ``offline_realtime_factor``, the cores (simulation, estimator, controller)
    stepped in this process without DDS (:mod:`kinova_safe_compliance.bench.offline`).
 
@@ -31,7 +32,6 @@ import json
 import os
 import platform
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kinova_safe_compliance.experiments.processes import descendants, free_udp_port
+from kinova_safe_compliance.experiments.processes import ManagedProcess, descendants, free_udp_port
 
 __all__ = ["main", "summarise_controller", "summarise_driver"]
 
@@ -104,34 +104,21 @@ def _node_processes(pid: int) -> dict[int, str]:
     return found
 
 
-class _Graph:
-    """A bringup subprocess on its own domain, with its log in ``log``."""
+class _Graph(ManagedProcess):
+    """A bringup subprocess on its own domain, with its log in ``log``. Stopped like every child of
+    an experiment: SIGINT, then SIGKILL for bringup and every node under it (its nodes run in
+    sessions of their own: killing bringup alone left a realtime graph running at SCHED_FIFO, which
+    starved the machine for minutes)."""
 
     def __init__(self, args: list[str], env: dict, log: Path):
+        super().__init__([sys.executable, "-m", "kinova_safe_compliance.tools.bringup", *args], log, env)
         self.log = log
-        self._file = open(log, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "kinova_safe_compliance.tools.bringup", *args],
-                                     env=env, stdout=self._file, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
 
     def wait_up(self, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and self.proc.poll() is None:
-            if "graph up" in self.log.read_text():
-                return True
-            time.sleep(0.1)
-        return False
+        return self.wait_for_output("graph up", timeout_s)
 
-    def stop(self, timeout_s: float = 30.0) -> int:
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-        try:
-            self.proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
-        self._file.close()
-        return self.proc.returncode
+    def stop(self, grace_s: float = 30.0) -> int:
+        return super().stop(grace_s)
 
 
 def _env(domain: int) -> dict:
@@ -198,12 +185,13 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
     return result
 
 
-def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, params: list[str] = ()) -> dict:
+def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, params: list[str] = (),
+                 composed: bool = False) -> dict:
     """Simulated seconds per wall second in lockstep, from the driver's step times."""
     driver_log = tmp / "driver_lockstep.npz"
     graph = _start_graph("lockstep", "lockstep.log", transport, tmp, domain, params,
                          ["-p", f"gen3_driver:scenario_file:={_scenario(tmp, sim_seconds)}",
-                          "-p", f"gen3_driver:timing_log_file:={driver_log}"])
+                          "-p", f"gen3_driver:timing_log_file:={driver_log}"] + (["--composed"] if composed else []))
     try:
         graph.proc.wait(timeout=60.0 + 20.0 * sim_seconds)  # the scenario's end stops it
     except subprocess.TimeoutExpired:
@@ -284,7 +272,8 @@ def markdown(results: dict) -> str:
         lines += ["", "CPU [% of one core]: " + ", ".join(f"{k} {v:.0f}" for k, v in rt["cpu_percent"].items()), ""]
     if "lockstep" in results:
         ls = results["lockstep"]
-        lines += [f"Lockstep: lockstep_realtime_factor {ls['lockstep_realtime_factor']:.2f} (target ≥ 1; "
+        lines += [f"Lockstep{' (composed)' if results['composed'] else ''}: lockstep_realtime_factor "
+                  f"{ls['lockstep_realtime_factor']:.2f} (target ≥ 1; "
                   f"{ls['sim_seconds']:g} simulated s in {ls['wall_seconds']:.1f} s).", ""]
     if "offline" in results:
         parts = [f"{solver} {r['offline_realtime_factor']:.1f} (thread CPU time: {r['cpu_time_factor']:.1f}; "
@@ -329,7 +318,8 @@ def main(argv=None) -> int:
                                                    domain, args.param)
                 if args.lockstep_seconds > 0:
                     print(f"bench: lockstep, {args.lockstep_seconds:g} simulated s ...", file=sys.stderr, flush=True)
-                    results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport, args.param)
+                    results["lockstep"] = run_lockstep(args.lockstep_seconds, tmp, domain, args.transport, args.param,
+                                                       args.composed)
                 if args.offline_seconds > 0:
                     print(f"bench: offline, {args.offline_seconds:g} simulated s per solver ...", file=sys.stderr,
                           flush=True)
