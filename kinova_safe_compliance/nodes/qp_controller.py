@@ -12,7 +12,7 @@ rule) and τʳ as effort. The decisions it takes, and why:
   With ``external_torque_pairing: previous`` (default) that is the previous joint state's τ̂e, one
   step old, as in realtime, where the controller answers a state while the estimator is still
   working on it: estimator and controller then run side by side, and the command path is the
-  controller alone (lockstep 1.6 → ~1.3 wall ms per step here, ``scripts/bench``). The first joint
+  controller alone (lockstep runs 1.3-1.5× faster here, ``scripts/bench``). The first joint
   state has no previous one and gets τ̂e = 0. With ``same`` it is the τ̂e of the same stamp (no
   delay; the estimator and the controller in series). It stops waiting after ``sync_timeout_s``
   of wall time, when a τ̂e stamped later has arrived (the matching one was skipped), when τ̂e is
