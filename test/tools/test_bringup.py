@@ -127,6 +127,21 @@ def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rc
     assert "composed graph up" in out and "Traceback" not in out
 
 
+@pytest.mark.timeout(120)
+def test_composed_lockstep_graph_runs_a_scenario_to_its_end_with_nothing_rejected(spawn, tmp_path):
+    """In one process the 1 kHz topics go in-process; in lockstep a command makes the next state at
+    once, so each subscription must still get its messages in order (the estimator refuses a state
+    stamped before the previous one, the controller and the driver count late ones)."""
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text("- {t: 0.0, action: attach_payload, mass: 1.25}\n- {t: 0.2, action: start_torque_mode}\n"
+                        "- {t: 1.0, action: end}\n")
+    proc = spawn(bringup("--mode", "lockstep", "--composed", "-p", f"gen3_driver:scenario_file:={scenario}"))
+    out, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 0, out
+    assert "scenario ended at t = 1.000 s" in out, out
+    assert "rejected" not in out and "Traceback" not in out, out
+
+
 class _FakeGraph:
     """Nodes that 'start' instantly; the driver is gone (code ``driver_code``) once started."""
 
