@@ -105,14 +105,13 @@ def _node_processes(pid: int) -> dict[int, str]:
 
 
 class _Graph(ManagedProcess):
-    """A bringup subprocess on its own domain, with its log in ``log``. Stopped like every child of
+    """A bringup subprocess on its own domain, with its log in ``log_path``. Stopped like every child of
     an experiment: SIGINT, then SIGKILL for bringup and every node under it (its nodes run in
     sessions of their own: killing bringup alone left a realtime graph running at SCHED_FIFO, which
     starved the machine for minutes)."""
 
     def __init__(self, args: list[str], env: dict, log: Path):
         super().__init__([sys.executable, "-m", "kinova_safe_compliance.tools.bringup", *args], log, env)
-        self.log = log
 
     def wait_up(self, timeout_s: float) -> bool:
         return self.wait_for_output("graph up", timeout_s)
@@ -147,7 +146,7 @@ def _start_graph(mode: str, log: str, transport: str, tmp: Path, domain: int, pa
     graph = _Graph(args, _env(domain), tmp / log)
     if not graph.wait_up(90.0):
         graph.stop()
-        raise RuntimeError(f"the {mode} graph did not come up; log: {graph.log}")
+        raise RuntimeError(f"the {mode} graph did not come up; log: {graph.log_path}")
     return graph
 
 
@@ -171,7 +170,7 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
     cpu = {name if not composed else "composed graph": 100.0 * (after[pid] - before[pid]) / hz / (end - start)
            for pid, name in pids.items() if before.get(pid) is not None and after.get(pid) is not None}
     if not driver_log.is_file():
-        raise RuntimeError(f"the driver wrote no timing log (bringup exit code {code}); log: {graph.log}")
+        raise RuntimeError(f"the driver wrote no timing log (bringup exit code {code}); log: {graph.log_path}")
     d = np.load(driver_log)
     window = (d["step_s"] >= start) & (d["step_s"] <= end)
     result = summarise_driver(d["step_s"][window], d["latency_us"][window], d["on_time"][window])
@@ -195,7 +194,7 @@ def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, par
     try:
         graph.proc.wait(timeout=60.0 + 20.0 * sim_seconds)  # the scenario's end stops it
     except subprocess.TimeoutExpired:
-        raise RuntimeError(f"the lockstep run did not end; log: {graph.log}") from None
+        raise RuntimeError(f"the lockstep run did not end; log: {graph.log_path}") from None
     finally:
         graph.stop()
     d = np.load(driver_log)

@@ -65,6 +65,15 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
     assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
 
 
+def _graph_up(spawn, tmp_path, *args: str, **kwargs):
+    """bringup ``args`` with its output in ``tmp_path/bringup.log``, once its graph is up: (proc, log)."""
+    log = tmp_path / "bringup.log"
+    with open(log, "w") as out:
+        proc = spawn(bringup(*args), stdout=out, **kwargs)
+    _wait_for_graph_up(proc, log)
+    return proc, log
+
+
 def _wait_for_graph_up(proc, log, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while "graph up" not in log.read_text():  # supervising (before, a death is "did not come up")
@@ -78,20 +87,14 @@ def test_shared_memory_graph_comes_up_from_a_shell_without_a_discovery_range(spa
     # each other under the default SUBNET range. The domain id alone keeps this run apart.
     env = ros_environment()
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    log = tmp_path / "bringup.log"
-    with open(log, "w") as out:
-        proc = spawn(bringup("--mode", "realtime", "--ready-timeout", "30"), stdout=out, env=env)
-    _wait_for_graph_up(proc, log)
+    proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime", "--ready-timeout", "30", env=env)
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=30) == 0, log.read_text()
 
 
 @pytest.mark.timeout(120)
 def test_lockstep_nodes_yield_to_processes_at_normal_priority(spawn, tmp_path):
-    log = tmp_path / "bringup.log"
-    with open(log, "w") as out:
-        proc = spawn(bringup("--mode", "lockstep"), stdout=out)
-    _wait_for_graph_up(proc, log)
+    proc, log = _graph_up(spawn, tmp_path, "--mode", "lockstep")
     nodes = descendants(proc.pid)
     assert len(nodes) == 4
     # niceness 5 above this process's: a recorder next to the graph keeps up (see bringup)
@@ -102,10 +105,7 @@ def test_lockstep_nodes_yield_to_processes_at_normal_priority(spawn, tmp_path):
 
 @pytest.mark.timeout(120)
 def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
-    log = tmp_path / "bringup.log"
-    with open(log, "w") as out:
-        proc = spawn(bringup("--mode", "realtime"), stdout=out)
-    _wait_for_graph_up(proc, log)
+    proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime")
     nodes = descendants(proc.pid)
     victim = next(pid for pid in nodes if b"torque_estimator" in open(f"/proc/{pid}/cmdline", "rb").read())
     os.kill(victim, signal.SIGKILL)
