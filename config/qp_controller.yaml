@@ -39,6 +39,6 @@ qp_controller:
       damping: [4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0]  # [N.m.s/rad] D of the fallback torque g - D qdot, live
     dt: 0.001  # [s] control period (read-only): the driver's 1 ms step
     sync_timeout_s: 0.0  # [s] 0 = realtime, newest tau_hat_e; lockstep: e.g. 0.5, pair by stamp, live
-    external_torque_pairing: previous  # [previous | same] lockstep: wait for the previous state's tau_hat_e (as in realtime) or this one's
+    external_torque_pairing: same  # [same | previous] lockstep: wait for this state's tau_hat_e, or the previous state's (as in realtime)
     external_torque_timeout_s: 0.02  # [s] joint-state stamp - newest tau_hat_e stamp above this: tau_hat_e = 0, live
     joint_state_timeout_s: 0.1  # [s] no joint state this long: stale, no command; a bigger stamp gap restarts, live

@@ -442,8 +442,8 @@ nodes:
            description: "control period T_c (the joint-state period): gamma ramp step, default lambda_v and lambda_theta"}
       sync_timeout_s: {type: double, default: 0.0, unit: s, range: [0.0, 10.0], read_only: false,
                        description: "lockstep: hold a joint state until the tau_hat_e it pairs with (external_torque_pairing) arrives or this much wall time passes, then use the newest; 0: never wait, use the newest (realtime)"}
-      external_torque_pairing: {type: string, default: previous, choices: [previous, same], read_only: true,
-                                description: "lockstep (sync_timeout_s > 0): the tau_hat_e a joint state waits for. previous: the previous joint state's, one step old as in realtime (estimator and controller side by side; the first state gets 0); same: the one stamped like it (no delay, estimator and controller in series)"}
+      external_torque_pairing: {type: string, default: same, choices: [same, previous], read_only: true,
+                                description: "lockstep (sync_timeout_s > 0): the tau_hat_e a joint state waits for. same: the one stamped like it (no delay, estimator and controller in series); previous: the previous joint state's, one step old as in realtime (estimator and controller side by side, lockstep 1.3-1.5x faster; the first state gets 0)"}
       external_torque_timeout_s: {type: double, default: 0.02, unit: s, range: [0.001, 10.0], read_only: false,
                                   description: "a joint state stamped more than this after the newest tau_hat_e is controlled with tau_hat_e = 0 (flagged stale, warned)"}
       joint_state_timeout_s: {type: double, default: 0.1, unit: s, range: [0.001, 10.0], read_only: false,

@@ -136,7 +136,7 @@ class OfflineLoop:
         t1 = clock()
         out = self.estimator.update(st.position, st.velocity, st.torque, (st.ft_wrench,))
         t2 = clock()
-        # The graph's pairing (qp_controller's external_torque_pairing): previous, τ̂e one step old.
+        # The graph's pairing (qp_controller's external_torque_pairing); previous: τ̂e one step old.
         tau_ext, self._tau_ext = (self._tau_ext, out.tau_ext) if self._previous else (out.tau_ext, None)
         self.tau = self.controller.tick(st.position, st.velocity, tau_ext)
         t3, c3 = clock(), cpu()

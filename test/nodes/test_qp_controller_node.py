@@ -144,8 +144,8 @@ class Loop(Peer):
     """
 
     def __init__(self, context, scenario_file, controller=None, tau_source="zero"):
-        # Same-stamp pairing: holding back τ̂e(k) then stops the loop at state k (with the default
-        # `previous` it would stop one state later, at k + 1).
+        # Same-stamp pairing (the default, set here because the rig relies on it): holding back
+        # τ̂e(k) then stops the loop at state k (with `previous` it would stop at k + 1).
         params = {"spin_mode": "executor", "sync_timeout_s": 5.0, "external_torque_pairing": "same",
                   **(controller or {})}
         self.controller = QpControllerNode(
@@ -497,8 +497,8 @@ def test_lockstep_waits_for_the_external_torque_of_the_same_stamp(feeder, dyn):
     assert (c.sync_matched, c.sync_missed, c.commands) == (2, 2, 4)
 
 
-def test_lockstep_pairs_a_state_with_the_previous_states_external_torque_by_default(feeder, dyn):
-    h = feeder(sync_timeout_s=0.5, **STIFF)
+def test_lockstep_can_pair_a_state_with_the_previous_states_external_torque(feeder, dyn):
+    h = feeder(sync_timeout_s=0.5, external_torque_pairing="previous", **STIFF)
     g = gravity(dyn, HOME)
     # State 0 has no previous state: τ̂e = 0 at once, whatever τ̂e came before it, not stale.
     h.send_tau(external_torque(0, 5.0 * TAU_HAT))
