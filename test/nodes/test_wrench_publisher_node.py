@@ -267,6 +267,7 @@ def test_gaps_count_as_lost_and_late_records_are_dropped(make_rig, fake_box):
     fake_box.await_start()
     rig.spin_until(lambda: rig.wrenches, every=lambda: fake_box.next(W))
     rig.spin_until(lambda: rig.count("records") == fake_box.rdt)
+    rig.quiet(0.2)  # counted is not yet received: a late W was once taken for base + 2's wrench
     base = fake_box.rdt
     for step in (1, 2, 6):  # base + 3, 4 and 5 never come
         n = len(rig.wrenches)
