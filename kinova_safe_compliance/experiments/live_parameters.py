@@ -55,7 +55,7 @@ class ParameterScheduler(threading.Thread):
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as the run's processes
         context = Context()
-        rclpy.init(context=context, domain_id=self.domain_id)
+        rclpy.init(args=[], context=context, domain_id=self.domain_id)  # the CLI's arguments are not ROS's
         try:
             node = self._make_node(context)
             executor = SingleThreadedExecutor(context=context)

@@ -7,18 +7,26 @@ Ctrl-C (or SIGTERM) it stops every node cleanly; when one node dies it says whic
 exit code, stops the others and exits non-zero. ``--composed`` runs all nodes in this one process
 on one executor instead.
 
-Mode overrides (``--mode``): lockstep sets the driver's ``clock_mode``, ``use_sim_time`` on the
-other nodes, stamp matching in the estimator and the controller, sequence stamps in the wrench
-publisher, so a run is reproducible, no real-time priorities (nothing to gain, and on two cores
-they would starve a recorder) and niceness 5 (``--nice``): a lockstep graph runs as fast as the
-CPUs allow, and the processes next to it (a bag recorder, a test) must come first; realtime sets
-the opposite and keeps the configured priorities. ``--composed`` also delivers the 1 kHz topics
-in-process (:mod:`kinova_safe_compliance.nodes.common.spin`).
+Mode overrides (``--mode``): lockstep sets the driver's ``clock_mode``, ``use_sim_time`` and stamp
+matching in the estimator and the controller, sequence stamps in the wrench publisher, so a run is
+reproducible, no real-time priorities (nothing to gain, and on two cores they would starve a
+recorder) and niceness 5 (``--nice``): a lockstep graph runs as fast as the CPUs allow, and the
+processes next to it (a bag recorder, a test) must come first; realtime sets the opposite and
+keeps the configured priorities. The wrench publisher stays on wall time in both: its stamps come
+from the RDT sequence and its timers run on the steady clock, so it has no use for ``/clock``, and
+subscribed to it, its executor woke for each of the 1000 a second (44 % of a core, the busiest
+node of a lockstep graph; interleaved lockstep runs: 0.55 / 0.79 / 0.60 × realtime without it,
+0.47 / 0.45 / 0.60 with). ``--composed`` also delivers the 1 kHz topics in-process
+(:mod:`kinova_safe_compliance.nodes.common.spin`).
 
 Transport (``--transport``): ``shm`` (default) starts the nodes with Fast DDS's shared-memory
 transport only (``FASTDDS_BUILTIN_TRANSPORTS=SHM``), which the measurements in
 ``realtime_notes.md`` and ``scripts/bench`` found faster than the default UDP + SHM; processes
-on the same host with the default transports still talk to them (over shared memory).
+on the same host with the default transports still talk to them (over shared memory). Larger
+shared-memory segments would let a stalled bag recorder lose less, but only an XML profile sets
+them, and with localhost discovery a profile's transport came next to a second, default one
+(two segments per process), and four processes held fewer deadlines in A/B runs (0.969 / 0.979
+against 0.986 / 0.992): :mod:`kinova_safe_compliance.tools.fastdds`.
 """
 
 from __future__ import annotations
@@ -62,7 +70,7 @@ def mode_overrides(mode: str, nodes=tuple(GRAPH)) -> dict[str, dict]:
     overrides = {
         "gen3_driver": {"clock_mode": mode, "lockstep_min_subscribers": listeners,
                         "lockstep_wait_for_ft_client": "wrench_publisher" in nodes},
-        "wrench_publisher": {"use_sim_time": lockstep, "stamp_mode": "sequence" if lockstep else "receive_time"},
+        "wrench_publisher": {"use_sim_time": False, "stamp_mode": "sequence" if lockstep else "receive_time"},
         "torque_estimator": {"use_sim_time": lockstep, "sync_timeout_s": sync},
         "qp_controller": {"use_sim_time": lockstep, "sync_timeout_s": sync},
     }
@@ -145,7 +153,7 @@ def wait_for_nodes(names, timeout_s: float, dead=lambda: None) -> bool:
     from rclpy.node import Node
 
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(args=[], context=context)  # not sys.argv: its -p node:name:=value read as remap rules
     probe = Node("bringup_probe", context=context)
     try:
         deadline = time.monotonic() + timeout_s

@@ -39,13 +39,18 @@ def _commands(rclpy_context, proc, count: int, timeout: float = 60.0) -> list[Jo
     return got
 
 
-def test_lockstep_turns_priorities_off_and_realtime_keeps_them():
+def test_lockstep_turns_priorities_off_and_realtime_keeps_them(monkeypatch):
     lockstep, realtime = mode_overrides("lockstep"), mode_overrides("realtime")
     assert all(values["realtime_priority"] == 0 for values in lockstep.values())
     assert all("realtime_priority" not in values for values in realtime.values())  # config's
-    assert transport_env("shm")["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM"
-    assert transport_env("shm")["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert transport_env("default").get("FASTDDS_BUILTIN_TRANSPORTS") == os.environ.get("FASTDDS_BUILTIN_TRANSPORTS")
+    # Sim time where it is used; the wrench publisher (sequence stamps, steady timers) takes no /clock.
+    assert [lockstep[node]["use_sim_time"] for node in ("wrench_publisher", "torque_estimator", "qp_controller")] == [
+        False, True, True]
+    assert lockstep["wrench_publisher"]["stamp_mode"] == "sequence"
+    monkeypatch.delenv("FASTDDS_BUILTIN_TRANSPORTS", raising=False)
+    shm, default = transport_env("shm"), transport_env("default")
+    assert shm["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM" and shm["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert "FASTDDS_BUILTIN_TRANSPORTS" not in default
 
 
 @pytest.mark.timeout(120)
