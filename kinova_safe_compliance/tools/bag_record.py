@@ -2,14 +2,18 @@
 
 rosbag2 (C++) is not installable here; this recorder subscribes to the chosen topics with raw
 (serialised) subscriptions, so each message costs one copy and one write, and writes a standard
-bag that Jazzy's ``ros2 bag info`` and Foxglove open. Queues are deep (1000) so a burst is never
-dropped at 1 kHz. It stops on Ctrl-C, SIGTERM or after ``--duration``, takes what is still queued,
-prints the count per topic and only then moves the bag from ``<out>.partial`` to ``<out>``.
+bag that Jazzy's ``ros2 bag info`` and Foxglove open. Queues are deep (10000 per topic, and a
+shared-memory port of 8192 messages: ``config/fastdds_bag_record.xml``, unless the environment
+names a Fast DDS profile already), so a recorder that stalls for 100 steps of the graph loses
+nothing (:mod:`kinova_safe_compliance.tools.fastdds`). It stops on Ctrl-C, SIGTERM or after
+``--duration``, takes what is still queued, prints the count per topic and only then moves the bag
+from ``<out>.partial`` to ``<out>``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -23,6 +27,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from kinova_safe_compliance.bags import BagError, BagWriter, qos_profile
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.nodes.common import qos_for
+from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, with_profile
 
 __all__ = ["BagRecorder", "default_topics", "main"]
 
@@ -118,6 +123,7 @@ def main(argv=None) -> int:
     except BagError as error:
         print(f"bag_record: {error}", file=sys.stderr)
         return 1
+    os.environ.update(with_profile(os.environ, BAG_RECORD_PROFILE))  # read when rclpy makes the participant
     rclpy.init(args=ros_args)
     node = BagRecorder(writer, topics)
     stop = []

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -109,3 +111,79 @@ def test_metadata_has_what_jazzy_ros2_bag_info_reads(lockstep_bag):
             profile["reliability"], profile["durability"], profile["depth"])
         total += entry["message_count"]
     assert total == info["message_count"] == info["files"][0]["message_count"]
+
+
+def _recorder_pids(directory: Path) -> list[int]:
+    """Pids of the bag_record processes recording into ``directory``."""
+    found = []
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"kinova_safe_compliance.tools.bag_record" in cmdline and str(directory / "bag").encode() in cmdline:
+            found.append(int(entry.name))
+    return found
+
+
+def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: list) -> None:
+    """At ``at_s`` of simulated time (/clock), SIGSTOP the trial's recorder for ``steps`` steps."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from kinova_safe_compliance.nodes.common import qos_for
+
+    node = rclpy.create_node("stall_trigger", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    now = [0.0]
+    node.create_subscription(Clock, "/clock", lambda m: now.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
+                             qos_for("/clock"))
+
+    def spin_until(t: float) -> None:
+        deadline = time.monotonic() + 60
+        while now[0] < t - 1e-6 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+
+    pids, stopped_at = [], None
+    try:
+        spin_until(at_s)
+        pids = _recorder_pids(directory)
+        stopped_at = now[0]
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        spin_until(stopped_at + steps * 1e-3)
+    finally:
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)
+        node.destroy_node()
+    done.append((stopped_at, now[0], pids))
+
+
+@pytest.mark.slow
+def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context):
+    """With Fast DDS's shared-memory defaults (a port of 512 messages, 56 steps of these topics) the
+    recorder lost every step of such a stall; its profile's port (8192) holds them, and 100 steps
+    are within what the estimator's default segment holds (~130: tools/fastdds.py)."""
+    from kinova_safe_compliance.experiments.processes import RosEnvironment
+    from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
+
+    topics = ("/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/external_torque",
+              "/torque_estimator/residual", "/torque_estimator/ft_filtered", "/torque_estimator/ee_wrench",
+              "/gen3/joint_command", "/clock", "/sim/external_torque")
+    scenario = ({"t": 0.0, "action": "start_torque_mode"}, {"t": 3.0, "action": "end"})
+    done: list = []
+    stopper = threading.Thread(target=_stall_recorder, args=(rclpy_context, tmp_path, 0.5, 100, done), daemon=True)
+    stopper.start()
+    runner = TrialRunner(RosEnvironment(int(os.environ["ROS_DOMAIN_ID"])), timeout_s=150.0, retries=0)
+    bag = runner.run(Trial("stall", scenario, {}, topics), tmp_path).bag
+    stopper.join(5)
+    (stopped, resumed, pids), = done
+    assert len(pids) == 1 and 0.5 <= stopped < 0.6 and resumed - stopped >= 0.1 - 1e-6, done  # mid-run
+    data = read_bag(bag)
+    steps = set(range(3000))
+    missing = {topic: sorted(steps - set((data[topic].stamp_ns // 1_000_000).tolist()))
+               for topic in topics if topic != "/clock"}
+    assert not any(missing.values()), {topic: (m[0], m[-1], len(m)) for topic, m in missing.items() if m}
+    assert len(data["/clock"].stamp_ns) == 3000
