@@ -164,7 +164,7 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
 @pytest.mark.slow
 def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context):
     """With Fast DDS's shared-memory defaults (a port of 512 messages, 56 steps of these topics) the
-    recorder lost every step of such a stall; its profile's port (8192) holds them, and 100 steps
+    recorder lost 41 steps of every topic here; its profile's port (8192) holds them, and 100 steps
     are within what the estimator's default segment holds (~130: tools/fastdds.py)."""
     from kinova_safe_compliance.experiments.processes import RosEnvironment
     from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
