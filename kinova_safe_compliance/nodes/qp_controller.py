@@ -14,8 +14,8 @@ rule) and τʳ as effort. The decisions it takes, and why:
   one step old, as in realtime, where the controller answers a state while the estimator is still
   working on it: estimator and controller then run side by side, and the command path is the
   controller alone (lockstep runs 1.3-1.5× faster here, ``scripts/bench``); the first joint state
-  has no previous one and gets τ̂e = 0. Not the default: a bag recorder next to the faster graph
-  lost a block of 20 steps of every topic in 2 of ~8 test runs. It stops waiting after ``sync_timeout_s``
+  has no previous one and gets τ̂e = 0. Not the default: the published results were made with
+  ``same`` (README, *Two timing modes*). It stops waiting after ``sync_timeout_s``
   of wall time, when a τ̂e stamped later has arrived (the matching one was skipped), when τ̂e is
   stale, when it is not used (``use_external_torque`` false) or when too many joint states are
   held.

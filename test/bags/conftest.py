@@ -70,7 +70,8 @@ def make_synthetic_bag(path, seconds: float, seed: int = 0, corrupt_at: int | No
 @pytest.fixture(scope="session")
 def bagkit():
     """The helpers above, for test modules (importlib mode: a conftest is not importable)."""
-    return types.SimpleNamespace(make=make_synthetic_bag, joint_state_cdr=joint_state_cdr, wrench_cdr=wrench_cdr)
+    return types.SimpleNamespace(make=make_synthetic_bag, joint_state_cdr=joint_state_cdr, wrench_cdr=wrench_cdr,
+                                 lockstep_topics=LOCKSTEP_TOPICS)
 
 
 @pytest.fixture(scope="session")

@@ -162,16 +162,14 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
 
 
 @pytest.mark.slow
-def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context):
+def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context, bagkit):
     """With Fast DDS's shared-memory defaults (a port of 512 messages, 56 steps of these topics) the
     recorder lost 41 steps of every topic here; its profile's port (8192) holds them, and 100 steps
     are within what the estimator's default segment holds (~130: tools/fastdds.py)."""
     from kinova_safe_compliance.experiments.processes import RosEnvironment
     from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
-    topics = ("/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/external_torque",
-              "/torque_estimator/residual", "/torque_estimator/ft_filtered", "/torque_estimator/ee_wrench",
-              "/gen3/joint_command", "/clock", "/sim/external_torque")
+    topics = bagkit.lockstep_topics  # the nine 1 kHz topics of the lockstep bag fixture
     scenario = ({"t": 0.0, "action": "start_torque_mode"}, {"t": 3.0, "action": "end"})
     done: list = []
     stopper = threading.Thread(target=_stall_recorder, args=(rclpy_context, tmp_path, 0.5, 100, done), daemon=True)
