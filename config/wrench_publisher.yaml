@@ -10,6 +10,7 @@ wrench_publisher:                  # node name
     counts_per_torque: 1000000.0   # [counts/(N.m)] cfgcpt of the box's active calibration
     frame_id: ft_frame             # [frame name] header.frame_id, the sensor's measuring frame
     poll_period_s: 0.0             # [s] 0 = publish every record as it arrives; > 0 = newest per period
+    min_subscribers: 0             # [count] first start request once this many listen on /ft_sensor/wrench; 0 = at once
     realtime_priority: 42          # [SCHED_FIFO 0-98] below driver and controller, above the estimator (0: normal)
     silence_timeout_s: 0.1         # [s] no record this long = diagnostics ERROR, start re-sent, live
     stamp_mode: receive_time       # [receive_time | sequence] sequence for the simulated box in lockstep

@@ -353,6 +353,8 @@ nodes:
                       description: "0: drain the socket as each datagram arrives and publish every record; > 0: drain at most once per period and publish the newest record (a box streaming faster than needed)"}
       realtime_priority: {type: integer, default: 42, range: [0, 98], read_only: true,
                           description: "SCHED_FIFO priority of every thread of the process (1-98; 0: normal scheduling); without CAP_SYS_NICE the node logs that it was refused and runs normally"}
+      min_subscribers: {type: integer, default: 0, unit: "", range: [0, 100], read_only: true,
+                        description: "send the first start request only once this many subscribers are matched on /ft_sensor/wrench (lockstep: the estimator and a recorder, so no wrench is published before they listen); 0 = start at once"}
       silence_timeout_s: {type: double, default: 0.1, unit: s, range: [0.005, 10.0], read_only: false,
                           description: "no valid record for this long (wall time): diagnostics ERROR and the start request re-sent every period; with tool compensation, a joint state older than this withholds the wrench; must exceed 2 * poll_period_s"}
       stamp_mode: {type: string, default: receive_time, choices: [receive_time, sequence], read_only: true,

@@ -1,5 +1,8 @@
 """Shared fixtures: an isolated ROS graph per test session, and processes that always end.
 
+Also a short report for failed comparisons of long byte strings (the bit-for-bit checks compare
+``array.tobytes()``): pytest's own diff of two 60 kB byte strings ran past the 300 s timeout.
+
 Isolation: a ROS_DOMAIN_ID derived from this process id plus localhost-only discovery, so two
 test runs on one machine (a developer's and CI's) never see each other's nodes.
 """
@@ -14,7 +17,18 @@ from pathlib import Path
 
 import pytest
 
+from kinova_safe_compliance.experiments.processes import descendants
+
 DOMAIN_ID = 1 + os.getpid() % 100
+
+
+def pytest_assertrepr_compare(op, left, right):
+    """``a == b`` of long bytes: where they first differ (in float64 elements), not a diff."""
+    if op != "==" or not isinstance(left, bytes) or not isinstance(right, bytes) or len(left) + len(right) < 512:
+        return None
+    first = next((i for i, (a, b) in enumerate(zip(left, right)) if a != b), min(len(left), len(right)))
+    return [f"{len(left)} bytes == {len(right)} bytes: first difference at byte {first} "
+            f"(float64 element {first // 8}, of {len(left) // 8} and {len(right) // 8})"]
 
 
 def ros_environment() -> dict:
@@ -45,6 +59,10 @@ def spawn():
         return proc
 
     yield start
+    # bringup starts each node in a session of its own: a bringup killed before it stopped them
+    # would orphan them (two realtime graphs once outlived a suite that way), so its
+    # descendants are listed first and whichever of them outlives it is killed.
+    children = {pid for proc in procs if proc.poll() is None for pid in descendants(proc.pid)}
     for proc in procs:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
@@ -54,6 +72,26 @@ def spawn():
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
+    for pid in children:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass  # it ended with its parent, as it should
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_process_outlives_its_module():
+    """Fails the module (at its last test's teardown) whose tests left node processes of this
+    session's ROS domain running, and kills them."""
+    yield
+    left = processes_of_domain(DOMAIN_ID)
+    if left:
+        for line in left:
+            try:
+                os.kill(int(line.split(":", 1)[0]), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        pytest.fail("processes still running after the module's tests (killed):\n" + "\n".join(left))
 
 
 @pytest.fixture

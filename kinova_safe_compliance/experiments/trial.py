@@ -8,7 +8,9 @@ A :class:`Trial` is data (scenario actions, parameter overrides, topics to recor
    for the simulated F/T box and the wrench publisher;
 2. start ``bag_record`` and wait until it has created its subscriptions;
 3. start ``bringup --mode lockstep``; the driver's start gate waits for the estimator, the
-   controller *and* the recorder on ``/gen3/joint_states``, so no sample is recorded late;
+   controller *and* the recorder on ``/gen3/joint_states``, and for the wrench publisher's
+   stream, which waits for the estimator and the recorder on ``/ft_sensor/wrench``; so no sample
+   is published before the recorder listens;
    the scenario's last action is ``end``: the driver exits 0 and bringup with it;
 4. wait for bringup (bounded by ``timeout_s``), then stop the recorder with SIGINT so that it
    closes the bag; return the bag's path.
@@ -33,6 +35,7 @@ __all__ = ["Trial", "TrialError", "TrialResult", "TrialRunner", "format_paramete
 
 _RECORDER_READY = "bag_record: recording"
 _LISTENERS = 2  # torque_estimator and qp_controller subscribe to /gen3/joint_states
+_WRENCH_LISTENERS = 1  # torque_estimator subscribes to /ft_sensor/wrench
 
 
 class TrialError(KinovaSafeComplianceError):
@@ -164,10 +167,13 @@ class TrialRunner:
         port = free_udp_port()
         # The recorder is a third subscriber of /gen3/joint_states: counting it in the driver's
         # start gate means state 0 is only published once the recorder listens too.
+        # Likewise of /ft_sensor/wrench: the wrench publisher's stream (and so the driver's gate,
+        # which waits for it) only starts once the recorder listens there too.
         listeners = _LISTENERS + ("/gen3/joint_states" in trial.topics)
+        wrench_listeners = _WRENCH_LISTENERS + ("/ft_sensor/wrench" in trial.topics)
         fixed = {"gen3_driver": {"scenario_file": str(scenario), "ft_box.port": port,
                                  "lockstep_min_subscribers": listeners},
-                 "wrench_publisher": {"sensor_port": port}}
+                 "wrench_publisher": {"sensor_port": port, "min_subscribers": wrench_listeners}}
         merged = {node: dict(values) for node, values in trial.parameters.items()}
         for node, values in fixed.items():
             merged.setdefault(node, {}).update(values)

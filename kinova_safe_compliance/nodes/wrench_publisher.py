@@ -23,6 +23,11 @@ publishes the newest record as a ``geometry_msgs/WrenchStamped`` in ``frame_id``
 * Silence. No valid record for ``silence_timeout_s`` (wall time, because a silent box carries no
   stamp) makes diagnostics ERROR, and the start request is re-sent every ``silence_timeout_s``
   (the start itself may have been lost, or the box rebooted), so the node reconnects by itself.
+* Start gate. With ``min_subscribers > 0`` the first start request waits until that many
+  subscribers are matched on ``/ft_sensor/wrench``: a best-effort sample published before a
+  subscriber matched is lost to it, and in lockstep the estimator and a recorder must both get
+  the first wrench (the driver's own gate waits for this node's stream in turn). Silence is
+  counted from the start request, ``~/bias`` is refused until then, and the gate stays open.
 * Stamps. ``receive_time``: the node clock when the record was read (what a real box allows:
   RDT carries no time). ``sequence``: ``ft_sequence × sequence_period_s``; the simulated box
   advances ft_sequence by 7 per 1 ms step, so with the default 1/7000 s the stamp is the
@@ -173,6 +178,8 @@ class WrenchPublisherNode(Node):
         self._last_record_time = self._last_start_time = time.monotonic()
         self._silent = False
         self._last_error = ""
+        self._min_subscribers = values["min_subscribers"]
+        self._holding = self._min_subscribers > 0  # the start gate (module docstring)
 
         # In-process to a composed graph's estimator (nodes.common.spin), else DDS.
         self._pub = HotPublisher(self.create_publisher(WrenchStamped, WRENCH, qos_for(WRENCH)))
@@ -180,7 +187,11 @@ class WrenchPublisherNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
         self.create_service(Trigger, "~/bias", self._on_bias)
         self._update_tool_subscription()
-        self._send_start()
+        if self._holding:
+            self.get_logger().info(f"holding the stream until {self._min_subscribers} subscribers "
+                                   f"are matched on {WRENCH}")
+        else:
+            self._send_start()
         # Steady clocks: a silent box must be noticed even when /clock stops (lockstep pause).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(_HOUSEKEEPING_PERIOD, self._housekeeping, clock=steady)
@@ -307,6 +318,10 @@ class WrenchPublisherNode(Node):
             self._joint_sub, self._gravity_ft = None, None
 
     def _on_bias(self, request, response):
+        if self._holding:  # the bias restarts the stream, which the gate holds back
+            response.success = False
+            response.message = f"bias not sent: holding the stream until {self._min_subscribers} subscribers listen"
+            return response
         with self._lock:
             try:
                 self._client.bias(restart=True)  # 0x0042, then the start again
@@ -335,6 +350,9 @@ class WrenchPublisherNode(Node):
     def _housekeeping(self) -> None:
         if "tool_mass_kg" in self._params.take_changes():
             self._update_tool_subscription()
+        if self._holding:
+            self._open_gate_when_matched()
+            return
         now = time.monotonic()
         timeout = self._params.values["silence_timeout_s"]
         # Datagrams waiting mean a busy reader, not a silent box; a re-sent start would even
@@ -350,6 +368,15 @@ class WrenchPublisherNode(Node):
         self._silent = silent
         if silent and now - self._last_start_time >= timeout:
             self._send_start()
+
+    def _open_gate_when_matched(self) -> None:
+        matched = self._pub.get_subscription_count()
+        if matched < self._min_subscribers:
+            return
+        self._holding = False
+        self.get_logger().info(f"{matched} subscribers matched on {WRENCH}: starting the stream")
+        self._send_start()
+        self._last_record_time = self._last_start_time  # silence counts from the start request
 
     def _datagram_waiting(self) -> bool:
         readable, _, _ = select.select([self._client.fileno()], [], [], 0.0)
@@ -374,7 +401,8 @@ class WrenchPublisherNode(Node):
                       sensor=self._sensor_name(), device=self._client.device.value,
                       stamp_mode=params["stamp_mode"],
                       tool_compensation=str(params["tool_mass_kg"] > 0.0).lower(),
-                      last_error=self._last_error)
+                      last_error=self._last_error,
+                      holding_for_subscribers=str(self._holding).lower())
         if sample is not None:
             status = sample.status
             values.update(status_word=f"0x{status.word:08x}", status_level=status.level.name,
@@ -385,6 +413,10 @@ class WrenchPublisherNode(Node):
         return (*self._assess(sample, values), values)
 
     def _assess(self, sample, values: dict) -> tuple[int, str]:
+        if self._holding:
+            matched = self._pub.get_subscription_count()
+            return DiagnosticStatus.OK, (f"holding the stream: {matched} of {self._min_subscribers} "
+                                         f"subscribers matched on {WRENCH}")
         if self._silent:
             return DiagnosticStatus.ERROR, (
                 f"box silent for {values['silent_for_s']} s: start re-sent "

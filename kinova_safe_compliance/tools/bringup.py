@@ -70,7 +70,9 @@ def mode_overrides(mode: str, nodes=tuple(GRAPH)) -> dict[str, dict]:
     overrides = {
         "gen3_driver": {"clock_mode": mode, "lockstep_min_subscribers": listeners,
                         "lockstep_wait_for_ft_client": "wrench_publisher" in nodes},
-        "wrench_publisher": {"use_sim_time": False, "stamp_mode": "sequence" if lockstep else "receive_time"},
+        # Lockstep: the first wrench only once the estimator listens (its start gate).
+        "wrench_publisher": {"use_sim_time": False, "stamp_mode": "sequence" if lockstep else "receive_time",
+                             "min_subscribers": int(lockstep and "torque_estimator" in nodes)},
         "torque_estimator": {"use_sim_time": lockstep, "sync_timeout_s": sync},
         "qp_controller": {"use_sim_time": lockstep, "sync_timeout_s": sync},
     }

@@ -3,18 +3,22 @@
 The recorded run is the whole graph (driver, wrench publisher, estimator, qp_controller) in
 lockstep on a short scenario (payload, torque mode, end at 1.1 s), recorded by ``bag_record``
 through the experiments' :class:`~kinova_safe_compliance.experiments.trial.TrialRunner` (the
-driver's start gate counts the recorder, so no sample is recorded late). Made once per session.
+driver's start gate counts the recorder, and the wrench publisher's does on /ft_sensor/wrench, so
+no sample is published before the recorder listens). Made once per session; a recording in which
+a joint state lacks its wrench (best-effort DDS may still drop one) is made again once, with a
+warning.
 """
 
 from __future__ import annotations
 
 import os
 import types
+import warnings
 
 import numpy as np
 import pytest
 
-from kinova_safe_compliance.bags import TYPESTORE, BagWriter, qos_profile
+from kinova_safe_compliance.bags import TYPESTORE, BagWriter, qos_profile, read_bag
 
 NAMES = [f"joint_{i}" for i in range(1, 8)]
 Q0 = np.array([0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633])
@@ -88,4 +92,21 @@ def lockstep_bag(tmp_path_factory):
 
     runner = TrialRunner(RosEnvironment(int(os.environ["ROS_DOMAIN_ID"])), timeout_s=150.0, retries=0)
     trial = Trial("lockstep", LOCKSTEP_SCENARIO, {}, LOCKSTEP_TOPICS)
-    return runner.run(trial, tmp_path_factory.mktemp("lockstep")).bag
+    holes = []
+    for _ in range(2):
+        bag = runner.run(trial, tmp_path_factory.mktemp("lockstep")).bag
+        unpaired = unpaired_steps(bag)
+        if not unpaired:
+            if holes:  # best-effort DDS may drop a sample; say so rather than hide it
+                warnings.warn(f"lockstep bag recorded again: the first lacked the wrenches of steps {holes[0]}")
+            return bag
+        holes.append(unpaired)
+    pytest.fail(f"two lockstep recordings lacked wrenches of joint states: steps {holes}")
+
+
+def unpaired_steps(bag) -> list[int]:
+    """Steps (ms from the first joint state) whose joint state has no wrench of equal stamp: the
+    replay cannot reproduce the estimator from there on."""
+    data = read_bag(bag, ["/gen3/joint_states", "/ft_sensor/wrench"])
+    js, wrenches = data["/gen3/joint_states"].stamp_ns, data["/ft_sensor/wrench"].stamp_ns
+    return [int((s - js[0]) // 1_000_000) for s in sorted(set(js.tolist()) - set(wrenches.tolist()))][:20]

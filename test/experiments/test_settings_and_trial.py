@@ -1,5 +1,6 @@
 """Settings merging, config/experiments.yaml itself, the trial's command lines, process cleanup."""
 
+import dataclasses
 import re
 import sys
 import time
@@ -80,6 +81,9 @@ def test_a_trial_must_end_and_the_runner_adds_ports_and_the_recorder_gate(tmp_pa
     port = params["gen3_driver"]["ft_box.port"]
     assert params["wrench_publisher"]["sensor_port"] == port and 0 < port < 65536
     assert params["gen3_driver"]["lockstep_min_subscribers"] == 3 and params["gen3_driver"]["seed"] == 4
+    assert params["wrench_publisher"]["min_subscribers"] == 1  # the estimator: the wrench is not recorded
+    recorded = dataclasses.replace(trial, topics=("/gen3/joint_states", "/ft_sensor/wrench"))
+    assert runner._parameters(recorded, tmp_path / "scenario.yaml")["wrench_publisher"]["min_subscribers"] == 2
     args = runner._bringup_args(params)
     assert args[1:5] == ["-m", "kinova_safe_compliance.tools.bringup", "--mode", "lockstep"]
     assert "qp_controller:tasks.ee_pose.gamma:=1.0" in args

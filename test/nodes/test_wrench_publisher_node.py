@@ -362,6 +362,27 @@ def test_silent_box_is_flagged_and_the_start_is_re_sent(make_rig, make_box):
     rig.spin_until(lambda: rig.node.report()[2]["silent"] == "false")
 
 
+def test_the_stream_starts_only_once_min_subscribers_listen(make_rig, make_box):
+    box = make_box()
+    rig = make_rig(box.address[1], box, min_subscribers=2, silence_timeout_s=0.05)  # the probe is one
+    rig.quiet(0.4)  # eight silence timeouts: a node without the gate would have sent its start 8 times
+    box.poll()
+    level, message, values = rig.node.report()
+    assert box.counters.requests_served == 0 and box.mode is not StreamMode.REALTIME
+    assert values["start_requests"] == "0" and values["silent"] == "false" and values["holding_for_subscribers"] == "true"
+    assert level == DiagnosticStatus.OK and "1 of 2 subscribers matched on /ft_sensor/wrench" in message, message
+    future = rig.bias_client.call_async(Trigger.Request())  # a bias would restart the stream: refused
+    response = rig.spin_until(lambda: future.result())
+    assert not response.success and "holding the stream" in response.message and box.counters.requests_served == 0
+    second: list[WrenchStamped] = []
+    rig.probe.create_subscription(WrenchStamped, "/ft_sensor/wrench", second.append, qos_for("/ft_sensor/wrench"))
+    rig.spin_until(lambda: box.mode is StreamMode.REALTIME)
+    assert rig.count("start_requests") == 1 and rig.node.report()[2]["holding_for_subscribers"] == "false"
+    first = rig.send(W)  # the first record of the stream reaches both subscribers
+    rig.spin_until(lambda: second)
+    assert stamp_ns(second[0]) == stamp_ns(first) and np.allclose(as_array(second[0]), W, atol=QUANTUM)
+
+
 def test_reconnects_to_a_box_that_appears_later(make_rig):
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))

@@ -47,6 +47,9 @@ def test_lockstep_turns_priorities_off_and_realtime_keeps_them(monkeypatch):
     assert [lockstep[node]["use_sim_time"] for node in ("wrench_publisher", "torque_estimator", "qp_controller")] == [
         False, True, True]
     assert lockstep["wrench_publisher"]["stamp_mode"] == "sequence"
+    # The first wrench waits for the estimator in lockstep (its start gate), not in realtime.
+    assert lockstep["wrench_publisher"]["min_subscribers"] == 1 and realtime["wrench_publisher"]["min_subscribers"] == 0
+    assert mode_overrides("lockstep", ("wrench_publisher", "gen3_driver"))["wrench_publisher"]["min_subscribers"] == 0
     monkeypatch.delenv("FASTDDS_BUILTIN_TRANSPORTS", raising=False)
     shm, default = transport_env("shm"), transport_env("default")
     assert shm["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM" and shm["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
