@@ -10,6 +10,7 @@ gen3_driver:
     lockstep_timeout_s: 0.5  # [s] lockstep: wall time to wait for the command answering the current state before stepping without one (counted as missed)
     lockstep_min_subscribers: 1  # lockstep start gate: subscribers of /gen3/joint_states to wait for
     lockstep_wait_for_ft_client: true  # lockstep start gate: wait for an RDT client of the simulated box
+    lockstep_start_settle_s: 0.5  # [s] lockstep start gate: held this long before state 0 (late readers)
     status_rate_hz: 50.0  # [Hz] rate of /gen3/status
     scenario_file: ""  # YAML list of timed simulation actions (kinova_safe_compliance.sim.schedule); empty = none
     publish_ground_truth: true  # publish /sim/external_torque and /sim/ft_wrench every step (while subscribed)

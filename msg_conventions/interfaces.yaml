@@ -244,6 +244,8 @@ nodes:
                    description: "lockstep start gate: state 0 is published once /gen3/joint_states has this many subscribers (or after 10 s)"}
       lockstep_wait_for_ft_client: {type: bool, default: true, read_only: true,
                    description: "lockstep start gate: also wait until an RDT client streams from the simulated box"}
+      lockstep_start_settle_s: {type: double, default: 0.5, unit: s, range: [0.0, 10.0], read_only: true,
+                   description: "lockstep start gate: publish state 0 only once the gate has held this long; the counts are the writers' side of each match, and a subscriber whose own side comes later loses what was sent before (a recorder lost states 0-8)"}
       status_rate_hz: {type: double, default: 50.0, unit: Hz, range: [1.0, 1000.0], read_only: true,
                    description: "rate of /gen3/status"}
       scenario_file: {type: string, default: "", read_only: true,

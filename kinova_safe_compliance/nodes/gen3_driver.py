@@ -11,8 +11,13 @@ over UDP, fed with the simulated wrench. Timing (parameter ``clock_mode``):
   current state (``header.stamp`` equal to the state's) has arrived, or after
   ``lockstep_timeout_s`` of wall time without one (counted as missed). Runs are then reproducible
   bit for bit whatever the load. Start-up gate: state 0 is published once a joint-state
-  subscriber is matched and, with the F/T box on, a client streams from it (or after 10 s); it is
-  republished every 0.1 s until the first answering command comes.
+  subscriber is matched and, with the F/T box on, a client streams from it, and that has held for
+  ``lockstep_start_settle_s`` (the counts are this side of each match; a recorder whose side came
+  a few ms later lost states 0-8), or after 10 s; it is
+  republished every 0.1 s until the first answering command comes, with its F/T record (the same
+  sample again): a subscriber whose side of the match came late misses the first message, and
+  the estimator once took state 0 without its wrench (0.5 s later, unfused) while the recorder
+  had it, so the replay of that bag differed from the live run at every step.
 
 Both are driven by the node loop (:mod:`kinova_safe_compliance.nodes.common.spin`): the steps
 (realtime) or the 1 ms lockstep checks are the driver's deadlines, ``/gen3/joint_command`` its
@@ -100,6 +105,7 @@ class Gen3DriverNode(Node):
         self._started = not self.lockstep
         self._answered = False
         self._created = time.monotonic()
+        self._ready_since: float | None = None  # the start gate has held since then
         self._make_interfaces(values)
         if not self.lockstep:
             self._apply_due()
@@ -186,7 +192,10 @@ class Gen3DriverNode(Node):
         if not self._started:
             if self.box is not None:
                 self.box.poll()  # the wrench publisher's start request must get through
-            if self._graph_ready() or now - self._created > _START_GATE_S:
+            ready = self._graph_ready()
+            self._ready_since = (now if self._ready_since is None else self._ready_since) if ready else None
+            settled = ready and now - self._ready_since >= self.params.values["lockstep_start_settle_s"]
+            if settled or now - self._created > _START_GATE_S:
                 self._started = True
                 self._apply_due()
                 self._publish(self.sim.state)
@@ -194,6 +203,9 @@ class Gen3DriverNode(Node):
         waited = now - self._waiting_since
         if not self._answered:
             if waited > _REPUBLISH_S:  # late joiners (best-effort QoS) still get state 0
+                if self.box is not None:  # and its F/T record: a reader that matched late lost it
+                    self.box.poll()
+                    self.box.republish()
                 self._pub_state.publish(self._state_message(self.sim.state))
                 self._waiting_since = now
         elif waited > self.params.values["lockstep_timeout_s"]:

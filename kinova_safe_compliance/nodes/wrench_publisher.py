@@ -23,6 +23,7 @@ publishes the newest record as a ``geometry_msgs/WrenchStamped`` in ``frame_id``
 * Silence. No valid record for ``silence_timeout_s`` (wall time, because a silent box carries no
   stamp) makes diagnostics ERROR, and the start request is re-sent every ``silence_timeout_s``
   (the start itself may have been lost, or the box rebooted), so the node reconnects by itself.
+  A re-sent start keeps the datagrams already waiting: they arrived after the silence was judged.
 * Start gate. With ``min_subscribers > 0`` the first start request waits until that many
   subscribers are matched on ``/ft_sensor/wrench``: a best-effort sample published before a
   subscriber matched is lost to it, and in lockstep the estimator and a recorder must both get
@@ -337,11 +338,11 @@ class WrenchPublisherNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _send_start(self) -> None:
+    def _send_start(self, discard_pending: bool = True) -> None:
         self._last_start_time = time.monotonic()
         with self._lock:
             try:
-                self._client.start()
+                self._client.start(discard_pending=discard_pending)
                 self.counters.start_requests += 1
             except RdtError as error:  # e.g. nobody listens yet: keep trying while silent
                 self.counters.start_failures += 1
@@ -355,8 +356,7 @@ class WrenchPublisherNode(Node):
             return
         now = time.monotonic()
         timeout = self._params.values["silence_timeout_s"]
-        # Datagrams waiting mean a busy reader, not a silent box; a re-sent start would even
-        # throw them away as stale.
+        # Datagrams waiting mean a busy reader, not a silent box.
         silent = now - self._last_record_time > timeout and not self._datagram_waiting()
         if silent != self._silent:
             log = self.get_logger()
@@ -367,7 +367,9 @@ class WrenchPublisherNode(Node):
                 log.info(f"records from {self._sensor_name()} again")
         self._silent = silent
         if silent and now - self._last_start_time >= timeout:
-            self._send_start()
+            # A record may have come in since the check above: it is new, keep it. (In lockstep
+            # the stream pauses whenever the graph does; a discarded record was a lost step.)
+            self._send_start(discard_pending=False)
 
     def _open_gate_when_matched(self) -> None:
         matched = self._pub.get_subscription_count()

@@ -122,17 +122,21 @@ class RdtClient:
         return ClientCounters(lost=t.lost, out_of_order=t.out_of_order,
                               stream_restarts=t.restarts, **self._counts)
 
-    def start(self, sample_count: int = 0, *, buffered: bool = False) -> None:
+    def start(self, sample_count: int = 0, *, buffered: bool = False, discard_pending: bool = True) -> None:
         """Drop what is pending, then request real-time streaming (0x0002).
 
         Args:
             sample_count: Records to stream, 0 = until stopped.
             buffered: Request buffered streaming (0x0003, several records per datagram) instead.
+            discard_pending: Drop the datagrams waiting in the socket (records of the old
+                stream, e.g. from before a bias). False for a start re-sent because the stream
+                went silent: what is waiting then came in since the silence was judged, and is
+                new (the sequence tracker takes the restart at 1 that follows).
 
         Raises:
             RdtError: The request cannot be sent.
         """
-        for _ in range(self._max):  # records of the old stream are not wanted any more
+        for _ in range(self._max if discard_pending else 0):  # records of the old stream are not wanted
             if self._receive() is None:
                 break
             self._counts["stale_discarded"] += 1
@@ -190,7 +194,7 @@ class RdtClient:
         return samples
 
     def _accept(self, record: RdtRecord) -> RdtSample | None:
-        if not self._tracker.accept(record.rdt_sequence):
+        if not self._tracker.accept(record.rdt_sequence, record.ft_sequence):
             return None
         if self._last_ft is not None:
             ft_step = (record.ft_sequence - self._last_ft) % 2**32

@@ -20,7 +20,8 @@ class SequenceTracker:
     of the old stream may still be in flight: until the counter is seen to jump back (or the first
     record is 1), a backward jump is taken as the restart instead of a reordering. Outside that
     state, a jump back by more than ``reorder_window`` is also taken as a restart, so a stream the
-    box restarted on its own cannot be ignored for 2^31 records.
+    box restarted on its own cannot be ignored for 2^31 records. Given ``ft_sequence``, a record
+    that does not advance ``rdt_sequence`` but carries a later sample is a new stream too.
 
     Attributes:
         lost: Records skipped over by forward gaps [records].
@@ -43,6 +44,7 @@ class SequenceTracker:
         self.out_of_order = 0
         self.restarts = 0
         self._last: int | None = None
+        self._last_ft: int | None = None  # ft_sequence of the newest accepted record, if given
         self._restart_pending = True
 
     @property
@@ -55,24 +57,31 @@ class SequenceTracker:
         self._last = None
         self._restart_pending = True
 
-    def accept(self, rdt_sequence: int) -> bool:
-        """Return whether a record with this ``rdt_sequence`` is new; update the counters."""
+    def accept(self, rdt_sequence: int, ft_sequence: int | None = None) -> bool:
+        """Return whether a record with this ``rdt_sequence`` is new; update the counters.
+
+        ``ft_sequence`` (the box's internal sample counter, never reset by a start) tells a new
+        stream from a late record when ``rdt_sequence`` does not move forward: a record that
+        does not advance ``rdt_sequence`` but carries a later sample than the newest accepted
+        one starts a new stream. That is the case of a start re-sent just after the box began
+        the stream of the previous one: the client saw that stream's record 1 first, and then
+        the new stream's record 1 looked like a duplicate (a lockstep run lost a step so).
+        """
         if self._last is None:
-            self._last = rdt_sequence
+            self._last, self._last_ft = rdt_sequence, ft_sequence
             self._restart_pending = rdt_sequence != 1
             return True
         delta = (rdt_sequence - self._last) % _MODULUS
-        if delta == 0:
-            self.out_of_order += 1
-            return False
-        if delta < _HALF:
+        if 0 < delta < _HALF:
             self.lost += delta - 1
-            self._last = rdt_sequence
+            self._last, self._last_ft = rdt_sequence, ft_sequence
             return True
-        if self._restart_pending or _MODULUS - delta > self.reorder_window:
+        later_sample = (ft_sequence is not None and self._last_ft is not None
+                        and 0 < (ft_sequence - self._last_ft) % _MODULUS < _HALF)
+        if later_sample or (delta != 0 and (self._restart_pending or _MODULUS - delta > self.reorder_window)):
             self.restarts += 1
             self.lost += max(rdt_sequence - 1, 0)  # a new stream begins at 1
-            self._last = rdt_sequence
+            self._last, self._last_ft = rdt_sequence, ft_sequence
             self._restart_pending = False
             return True
         self.out_of_order += 1

@@ -97,6 +97,7 @@ class SimulatedNetFt:
         self._bias_counts = (0,) * 6  # software bias [counts], Python ints
         self._last_raw = [0] * 6
         self._pending: list[RdtRecord] = []
+        self._last_sample: tuple | None = None  # (ft_sequence, status, counts) of the newest record
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((address, port))
@@ -188,8 +189,25 @@ class SimulatedNetFt:
         status = encode_status(self.transducer.device,
                                saturated=saturated or counts != tuple(out),
                                monitor_latched=self.monitor_latched)
+        self._last_sample = (self._ft_seq, status, counts)
+        return self._queue(*self._last_sample)
+
+    def republish(self) -> int:
+        """Send the newest record's sample again (same ft_sequence, status and counts) as the next
+        record of the stream; return records sent now (0 while idle or before any record).
+
+        Not a Net F/T feature: a simulator's lockstep start handshake repeats its first step until
+        the graph answers, and a subscriber that missed the first wrench gets this copy, the same
+        bytes but the ``rdt_sequence``, so the wrench it pairs with that step does not depend on
+        when it joined.
+        """
+        if self._mode is StreamMode.IDLE or self._last_sample is None:
+            return 0
+        return self._queue(*self._last_sample)
+
+    def _queue(self, ft_sequence: int, status: int, counts: tuple) -> int:
         self._rdt_seq = (self._rdt_seq + 1) % 2**32
-        self._pending.append(RdtRecord(self._rdt_seq, self._ft_seq, status, counts))
+        self._pending.append(RdtRecord(self._rdt_seq, ft_sequence, status, counts))
         finished = self._remaining == 1  # sample_count reached; 0 means until stopped
         self._remaining = max(self._remaining - 1, 0)
         if finished:

@@ -4,9 +4,9 @@ The recorded run is the whole graph (driver, wrench publisher, estimator, qp_con
 lockstep on a short scenario (payload, torque mode, end at 1.1 s), recorded by ``bag_record``
 through the experiments' :class:`~kinova_safe_compliance.experiments.trial.TrialRunner` (the
 driver's start gate counts the recorder, and the wrench publisher's does on /ft_sensor/wrench, so
-no sample is published before the recorder listens). Made once per session; a recording in which
-a joint state lacks its wrench (best-effort DDS may still drop one) is made again once, with a
-warning.
+no sample is published before the recorder listens). Made once per session; a recording that
+lacks a step's joint state or wrench (best-effort DDS may still drop one) is made again once,
+with a warning.
 """
 
 from __future__ import annotations
@@ -95,18 +95,19 @@ def lockstep_bag(tmp_path_factory):
     holes = []
     for _ in range(2):
         bag = runner.run(trial, tmp_path_factory.mktemp("lockstep")).bag
-        unpaired = unpaired_steps(bag)
-        if not unpaired:
+        incomplete = incomplete_steps(bag)
+        if not incomplete:
             if holes:  # best-effort DDS may drop a sample; say so rather than hide it
-                warnings.warn(f"lockstep bag recorded again: the first lacked the wrenches of steps {holes[0]}")
+                warnings.warn(f"lockstep bag recorded again: the first lacked the inputs of steps {holes[0]}")
             return bag
-        holes.append(unpaired)
-    pytest.fail(f"two lockstep recordings lacked wrenches of joint states: steps {holes}")
+        holes.append(incomplete)
+    pytest.fail(f"two lockstep recordings lacked joint states or wrenches: steps {holes}")
 
 
-def unpaired_steps(bag) -> list[int]:
-    """Steps (ms from the first joint state) whose joint state has no wrench of equal stamp: the
-    replay cannot reproduce the estimator from there on."""
+def incomplete_steps(bag) -> list[int]:
+    """Steps (stamp in ms) up to the last joint state's that lack a joint state or its wrench:
+    the replay cannot reproduce the estimator from there on (at most 20 listed)."""
     data = read_bag(bag, ["/gen3/joint_states", "/ft_sensor/wrench"])
-    js, wrenches = data["/gen3/joint_states"].stamp_ns, data["/ft_sensor/wrench"].stamp_ns
-    return [int((s - js[0]) // 1_000_000) for s in sorted(set(js.tolist()) - set(wrenches.tolist()))][:20]
+    steps = {topic: set((data[topic].stamp_ns // 1_000_000).tolist()) for topic in data}
+    both = steps["/gen3/joint_states"] & steps["/ft_sensor/wrench"]
+    return sorted(set(range(max(steps["/gen3/joint_states"]) + 1)) - both)[:20]

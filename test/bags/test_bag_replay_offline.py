@@ -10,12 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kinova_safe_compliance.bags import bag_topics, read_bag
+from kinova_safe_compliance.bags import BagWriter, bag_topics, qos_profile, read_bag
 from kinova_safe_compliance.bags.replay import (
+    ESTIMATOR_INPUTS,
     ESTIMATOR_OUTPUTS,
+    JOINT_STATES,
+    WRENCH,
+    EstimatorReplay,
     compare_with_recorded,
     estimator_parameters,
     is_lockstep,
+    read_inputs,
     replay_estimator,
 )
 from kinova_safe_compliance.estimation import ExternalTorqueEstimator, equivalent_wrench
@@ -113,6 +118,31 @@ def test_outputs_as_npz_and_parameters_from_options(synthetic_bag, tmp_path):
     assert not out.with_name(out.name + ".partial").exists()
 
 
+def test_a_lockstep_bag_replays_the_same_whatever_the_recorder_interleaved(synthetic_bag, tmp_path):
+    """A recorder back from a pause takes its ready joint states before the ready wrenches (a
+    recorded run had 54 in a row): the replay pairs by stamp as the node did."""
+    messages = read_inputs(synthetic_bag)  # wrench k, joint state k, wrench k + 1, ...
+    head, batch, tail = messages[:200], messages[200:320], messages[320:]  # steps 100-159
+    taken = head + [m for m in batch if m[0] == JOINT_STATES] + [m for m in batch if m[0] == WRENCH] + tail
+    writer = BagWriter(tmp_path / "interleaved")
+    for topic, msgtype in ESTIMATOR_INPUTS.items():
+        writer.add_topic(topic, msgtype, qos_profile("best_effort", depth=5))
+    for i, (topic, _, _, raw) in enumerate(taken):  # the bag's order is its timestamps' order
+        writer.write(topic, 1_700_000_000_000_000_000 + i * 500_000, raw)
+    interleaved = writer.close()
+    params = estimator_parameters(None, {"sync_timeout_s": 0.5})
+    as_taken = EstimatorReplay(params)
+    as_taken.feed_all(read_inputs(interleaved))
+    assert as_taken.finish().counters["sync_missed"] > 0  # in the recorder's order, some give up waiting
+    for bag, name in ((synthetic_bag, "in_order.npz"), (interleaved, "interleaved.npz")):
+        proc = run(["offline", bag, "-o", tmp_path / name])
+        assert proc.returncode == 0 and "lockstep bag" in proc.stdout and "10000 paired by stamp, 0 not" in proc.stdout, \
+            proc.stdout + proc.stderr
+    with np.load(tmp_path / "in_order.npz") as a, np.load(tmp_path / "interleaved.npz") as b:
+        for key in ("stamp_ns", "tau_ext", "tau_filtered", "ee_wrench"):
+            assert a[key].tobytes() == b[key].tobytes(), key
+
+
 def test_invalid_parameters_are_refused_with_one_line(synthetic_bag, tmp_path):
     for args, words in ((["-p", "residual_gain:=0"], "residual_gain"),
                         (["-p", "dt:=0.01", "-p", "residual_gain:=200.0"], "K_I·dt must be < 1"),
@@ -138,8 +168,7 @@ def test_compare_reports_a_difference(lockstep_bag, tmp_path):
 def test_batch_feeding_equals_feeding_one_by_one(bagkit, tmp_path):
     """feed_all decodes and checks every message at once; it must decide exactly as feed() does message by
     message: the same outputs bit for bit and the same rejections, counted the same."""
-    from kinova_safe_compliance.bags import BagWriter, iter_messages, qos_profile
-    from kinova_safe_compliance.bags.replay import EstimatorReplay
+    from kinova_safe_compliance.bags import iter_messages
 
     writer = BagWriter(tmp_path / "odd")
     for topic, msgtype in (("/gen3/joint_states", "sensor_msgs/msg/JointState"),

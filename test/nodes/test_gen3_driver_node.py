@@ -55,7 +55,7 @@ WAIT = 10.0  # [s] bound on every wait for the graph
 def lockstep(**params) -> dict:
     """Parameters of a lockstep driver without the UDP box (no port to collide on)."""
     base = {"clock_mode": "lockstep", "ft_box.enabled": False, "lockstep_timeout_s": 5.0,
-            "status_rate_hz": 200.0}
+            "status_rate_hz": 200.0, "lockstep_start_settle_s": 0.0}  # in-process: no late reader
     base.update(params)
     return base
 
@@ -368,6 +368,30 @@ def test_lockstep_runs_are_identical_bit_for_bit(rclpy_context, dyn):
     # /clock carries the state stamps (simulation time), nothing else
     assert clock and clock <= {k * STEP_NS for k in range(2001)}
     assert len(clock) > 1000
+
+
+def test_state_0_waits_until_the_start_gate_has_held_for_the_settle_time(rclpy_context):
+    params = lockstep(lockstep_start_settle_s=0.3, spin_mode="executor")
+    driver = Gen3DriverNode(context=rclpy_context,
+                            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    probe = rclpy.create_node("gen3_driver_gate_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        executor.add_node(driver)
+        executor.add_node(probe)
+        first = []
+        created = time.monotonic()  # no match, so no gate, before the subscription exists
+        probe.create_subscription(JointState, "/gen3/joint_states", lambda m: first.append(time.monotonic()),
+                                  qos_for("/gen3/joint_states"))
+        deadline = created + WAIT
+        while not first and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.001)
+        assert first, "no state 0"
+        assert first[0] - created >= 0.3  # held for the settle time (a lower bound: load only adds)
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+        driver.destroy_node()
 
 
 def test_another_seed_gives_another_run(make_rig):
@@ -697,17 +721,35 @@ def test_rdt_box_streams_one_record_per_step_with_the_true_wrench(make_rig, dyn)
     end = rig.run(100)
     quantum = 1.0 / 1e6  # ft_box.counts_per_force = counts_per_torque = 1e6 counts per unit
     assert sorted(rig.records) == list(range(end + 1))  # one record with every state
+    copies = rig.records[1].rdt_sequence - 2  # of state 0's record, while it waited for its answer
     for k in range(end + 1):
         sample = rig.records[k]
         assert sample.ft_sequence == 7 * k
-        assert sample.rdt_sequence == k + 1
+        assert sample.rdt_sequence == (k + 1 + copies if k > 0 else 1)
         if k > 0:
             assert np.abs(sample.wrench - rig.ft[k]).max() <= quantum / 2 + 1e-12
     assert np.abs(rig.ft[50]).max() < 1e-9 and np.linalg.norm(rig.ft[end][:3]) > 3.0  # payload
     counters = rig.rdt.counters
     assert counters.lost == 0 and counters.out_of_order == 0
     status = rig.wait_status(lambda v: sim_step(v) == end)
-    assert status["ft_box_records_sent"] == str(end + 1)
+    assert status["ft_box_records_sent"] == str(end + 1 + copies)
+
+
+def test_state_0_is_republished_with_the_same_rdt_record_until_answered(make_rig, dyn):
+    rig = make_rig(rdt=True, reality_gap=False, **{"ft_box.enabled": True, "ft_box.port": 0})
+    first, copies = rig.records[0], []  # the rig does not answer state 0 yet
+    rig.spin_until(lambda: (copies.extend(rig.rdt.drain_all()), len(copies) >= 3)[1], what="three copies")
+    assert [c.rdt_sequence for c in copies] == list(range(first.rdt_sequence + 1, first.rdt_sequence + 1 + len(copies)))
+    assert all(c.ft_sequence == 0 and c.wrench.tobytes() == first.wrench.tobytes() and c.status == first.status
+               for c in copies)  # the same sample: whichever copy a subscriber gets, it pairs the same
+    assert rig.rdt.counters.lost == 0 and rig.rdt.counters.out_of_order == 0
+    rig.run(3, gravity(dyn))
+    assert [rig.records[k].ft_sequence for k in (1, 2, 3)] == [7, 14, 21]
+    assert rig.records[1].rdt_sequence >= first.rdt_sequence + 1 + len(copies)
+    rig.rdt.drain_all()
+    later = time.monotonic() + 0.3  # three republish periods: state 0 was answered, no more copies
+    rig.spin_until(lambda: time.monotonic() > later)
+    assert rig.rdt.drain_all() == [] and rig.rdt.counters.records == len(copies) + 4
 
 
 # ------------------------------------------------------------------------- the executable

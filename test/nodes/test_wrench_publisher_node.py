@@ -8,6 +8,7 @@ wait is bounded; numbers, not just "something arrived", are asserted.
 from __future__ import annotations
 
 import math
+import select
 import signal
 import socket
 import subprocess
@@ -381,6 +382,33 @@ def test_the_stream_starts_only_once_min_subscribers_listen(make_rig, make_box):
     first = rig.send(W)  # the first record of the stream reaches both subscribers
     rig.spin_until(lambda: second)
     assert stamp_ns(second[0]) == stamp_ns(first) and np.allclose(as_array(second[0]), W, atol=QUANTUM)
+
+
+def test_a_start_re_sent_on_silence_keeps_the_record_that_came_with_it(make_rig, make_box, monkeypatch):
+    """A lockstep stream pauses with the graph; the record of the next step can come in between
+    the silence check and the re-sent start (one lockstep bag lost step 1 so)."""
+    box = make_box()
+    rig = make_rig(box.address[1], box, silence_timeout_s=5.0)  # the timer never judges silence here
+    node, poll = rig.node, rig.node.poll_on_loop()  # the socket is read only by poll(): no race left
+    rig.spin_until(lambda: box.mode is StreamMode.REALTIME)
+    rig.spin_until(lambda: rig.wrenches, every=lambda: (box.publish(W), poll()))
+    rig.quiet()
+    n, starts = len(rig.wrenches), rig.count("start_requests")
+    box.publish(W + 1.0)  # the next step's record arrives...
+    rig.spin_until(lambda: select.select([node._client.fileno()], [], [], 0.0)[0])
+    monkeypatch.setattr(node, "_datagram_waiting", lambda: False)  # ...just after the check
+    node._last_record_time -= 10.0
+    node._last_start_time -= 10.0
+    node._housekeeping()  # silent: the start is re-sent
+    assert rig.count("start_requests") == starts + 1 and rig.count("stale_discarded") == 0
+    msg = rig.spin_until(lambda: rig.wrenches[n] if len(rig.wrenches) > n else None, every=poll)
+    assert np.allclose(as_array(msg), W + 1.0, atol=QUANTUM)
+    rig.spin_until(lambda: box.counters.requests_served == starts + 1)  # the box restarts at 1
+    box.publish(W + 2.0)
+    msg = rig.spin_until(lambda: rig.wrenches[n + 1] if len(rig.wrenches) > n + 1 else None, every=poll)
+    assert np.allclose(as_array(msg), W + 2.0, atol=QUANTUM)
+    c = rig.counters()
+    assert (c["lost"], c["out_of_order"], c["stream_restarts"], c["rdt_sequence"]) == ("0", "0", "1", "1")
 
 
 def test_reconnects_to_a_box_that_appears_later(make_rig):

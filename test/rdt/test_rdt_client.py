@@ -113,6 +113,37 @@ def test_start_discards_stale_datagrams(client, send, until):
     assert client.counters.records == 0
 
 
+def test_a_start_that_keeps_pending_datagrams_loses_nothing_across_the_restart(client, send, drained, until):
+    """A start re-sent on silence, with a record that came in meanwhile: the record is new."""
+    client.start()
+    send(encode_record(record(1)), encode_record(record(2)))
+    assert drained(2).rdt_sequence == 2
+    send(encode_record(record(3)))  # arrives just as the start is re-sent
+    until(lambda: select.select([client], [], [], 0)[0])
+    client.start(discard_pending=False)
+    send(encode_record(record(1)), encode_record(record(2)))  # the box restarted its stream at 1
+    seen = []
+    until(lambda: (seen.extend(client.drain_all()), client.counters.datagrams >= 5)[1])
+    assert [s.rdt_sequence for s in seen] == [3, 1, 2]
+    counters = client.counters
+    assert (counters.stale_discarded, counters.lost, counters.out_of_order, counters.stream_restarts) == (0, 0, 0, 1)
+
+
+def test_a_start_re_sent_as_the_box_began_the_previous_stream_loses_nothing(client, send, drained, until):
+    client.start()
+    send(*(encode_record(record(s)) for s in range(1, 4)))
+    drained(3)
+    client.start()  # start A: the box begins a new stream at 1...
+    send(encode_record(record(1, ft=700)))
+    until(lambda: select.select([client], [], [], 0)[0])
+    client.start(discard_pending=False)  # ...and start B goes out before A's record 1 is read
+    send(encode_record(record(1, ft=707)), encode_record(record(2, ft=714)))  # B's stream
+    seen = []
+    until(lambda: (seen.extend(client.drain_all()), client.counters.datagrams >= 6)[1])
+    assert [(s.rdt_sequence, s.ft_sequence) for s in seen] == [(1, 700), (1, 707), (2, 714)]
+    assert (client.counters.lost, client.counters.out_of_order) == (0, 0)
+
+
 def test_datagrams_from_elsewhere_never_arrive(client, make_socket, send, drained):
     make_socket().sendto(encode_record(record(1, counts=(7,) * 6)), client.address)
     send(encode_record(record(1)))

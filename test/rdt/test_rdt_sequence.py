@@ -68,6 +68,19 @@ def test_large_backward_jump_is_a_restart_small_one_is_reordering():
     assert feed(tracker, [2, 3]) == [True, True]
 
 
+def test_a_start_re_sent_as_the_previous_stream_began_is_not_taken_for_a_duplicate():
+    tracker = SequenceTracker()
+    feed(tracker, range(1, 11))
+    tracker.expect_restart()  # start A: the box restarts at 1 with its sample 700...
+    tracker.expect_restart()  # ...while start B is sent before record 1 of A's stream is read
+    assert tracker.accept(1, 700) is True  # record 1 of A's stream
+    assert tracker.accept(1, 707) is True  # record 1 of B's stream: a later sample, not a duplicate
+    assert tracker.accept(2, 714) is True
+    assert tracker.accept(2, 714) is False  # a real duplicate: same record, same sample
+    assert tracker.accept(1, 707) is False  # and a late one
+    assert counters(tracker) == (0, 2, 1)
+
+
 @pytest.mark.parametrize("window", [0, -3, 2.5, True])
 def test_bad_window_is_rejected(window):
     with pytest.raises(RdtError, match=r"^reorder_window = .* is invalid; expected an integer"):

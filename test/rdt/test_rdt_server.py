@@ -105,6 +105,25 @@ def test_stop_stops_and_restart_resets_rdt_but_not_ft(server, make_socket, reque
     assert (record.rdt_sequence, record.ft_sequence) == (1, 9 * 7)
 
 
+def test_republish_sends_the_newest_sample_again_as_the_next_record(make_server, make_socket, request_to, recv):
+    server = make_server(transducer=Transducer(noise_std=[0.01] * 6, rng=np.random.default_rng(3)))
+    sock = make_socket()
+    assert server.republish() == 0  # idle, nothing sampled
+    request_to(server, sock, RdtCommand.START_REALTIME)
+    assert server.republish() == 0  # streaming, nothing sampled yet
+    server.publish(W)
+    (first,) = records(recv, sock)
+    assert server.republish() == 1 and server.republish() == 1
+    copies = [records(recv, sock)[0] for _ in range(2)]
+    assert [c.rdt_sequence for c in copies] == [2, 3]
+    assert all((c.ft_sequence, c.status, c.counts) == (first.ft_sequence, first.status, first.counts) for c in copies)
+    server.publish(W)  # a new sample: new noise, the next ft_sequence, the stream goes on
+    (after,) = records(recv, sock)
+    assert (after.rdt_sequence, after.ft_sequence) == (4, 14) and after.counts != first.counts
+    request_to(server, sock, RdtCommand.STOP)
+    assert server.republish() == 0 and server.counters.records_sent == 4
+
+
 def test_bias_zeroes_at_the_current_load_and_keeps_streaming(server, make_socket, request_to,
                                                              recv):
     sock = make_socket()
