@@ -74,8 +74,9 @@ def spawn():
             proc.wait(timeout=10)
     for pid in children:
         try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
+            if b"kinova_safe_compliance" in Path(f"/proc/{pid}/cmdline").read_bytes():  # not a reused pid
+                os.kill(pid, signal.SIGKILL)
+        except OSError:  # ProcessLookupError among them
             pass  # it ended with its parent, as it should
 
 
