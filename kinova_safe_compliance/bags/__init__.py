@@ -11,6 +11,7 @@ from kinova_safe_compliance.bags.io import (
     qos_profile,
     read_bag,
 )
+from kinova_safe_compliance.bags.order import header_stamp_ns, in_stamp_order
 
-__all__ = ["BagError", "BagWriter", "TYPESTORE", "TopicData", "bag_topics", "deserialize", "iter_messages",
-           "qos_profile", "read_bag"]
+__all__ = ["BagError", "BagWriter", "TYPESTORE", "TopicData", "bag_topics", "deserialize", "header_stamp_ns",
+           "in_stamp_order", "iter_messages", "qos_profile", "read_bag"]

@@ -1,7 +1,8 @@
 """Offline replay of a bag through the torque estimator, without DDS.
 
 The bag's ``/gen3/joint_states`` and ``/ft_sensor/wrench`` go, in the order the recorder received
-them (in stamp order with ``sync_timeout_s > 0``, the lockstep pairing: :func:`in_stamp_order`),
+them (in stamp order with ``sync_timeout_s > 0``, the lockstep pairing:
+:func:`~kinova_safe_compliance.bags.order.in_stamp_order`),
 through :class:`~kinova_safe_compliance.estimation.pipeline.EstimatorPipeline` — the class the
 ``torque_estimator`` node runs — with the node's parameters, and its outputs come back as the
 node would publish them (same topics, types, stamps and values). Messages are checked with the
@@ -42,6 +43,7 @@ from kinova_safe_compliance.bags.io import (
     iter_messages,
     qos_profile,
 )
+from kinova_safe_compliance.bags.order import in_stamp_order
 from kinova_safe_compliance.contract import load_contract
 from kinova_safe_compliance.estimation.pipeline import (
     MATCH_TOLERANCE_NS,
@@ -53,8 +55,8 @@ from kinova_safe_compliance.estimation.pipeline import (
 from kinova_safe_compliance.estimation.validation import EstimationError, check_dt, check_gain
 
 __all__ = ["ESTIMATOR_INPUTS", "ESTIMATOR_OUTPUTS", "EstimatorReplay", "ReplayResult", "compare_with_recorded",
-           "estimator_fingerprint", "estimator_parameters", "in_stamp_order", "is_lockstep", "read_inputs",
-           "replay_estimator", "write_bag", "write_npz"]
+           "estimator_fingerprint", "estimator_parameters", "is_lockstep", "read_inputs", "replay_estimator",
+           "write_bag", "write_npz"]
 
 NODE = "torque_estimator"
 JOINT_STATES, WRENCH = "/gen3/joint_states", "/ft_sensor/wrench"
@@ -163,35 +165,6 @@ def is_lockstep(path: str | Path, probe: int = 2000, messages: list | None = Non
     wrenches = set((wrenches // MATCH_TOLERANCE_NS).tolist())
     hits = sum(any(s + d in wrenches for d in (-1, 0, 1)) for s in (js // MATCH_TOLERANCE_NS).tolist())
     return hits >= 0.9 * js.size
-
-
-def in_stamp_order(messages: list) -> list:
-    """A lockstep bag's inputs (:func:`read_inputs`) sorted by header stamp, ties and unreadable
-    messages in the bag's order, with the bag timestamps made non-decreasing.
-
-    The node pairs a lockstep joint state with the wrench of its stamp whatever their order, but
-    a recorder takes ready messages topic by topic, and after a pause it can write a batch of
-    joint states before the wrenches of the same steps (a bag held 54 in a row after a 7 ms
-    pause). Fed in that order, the replay's bound on held joint states (50) gave up waiting for
-    16 of them and processed them unfused, although the node had fused them.
-    """
-    stamps = np.full(len(messages), -1, dtype=np.int64)
-    for topic, kind in ((JOINT_STATES, "joint_state"), (WRENCH, "wrench")):
-        rows = [i for i, m in enumerate(messages) if m[0] == topic]
-        raws = [messages[i][3] for i in rows]
-        batch = decode_batch(raws, kind)  # array operations for the whole bag, as the replay does
-        stamps[rows] = batch.sec * _NS + batch.nanosec
-        decode = decode_joint_state if kind == "joint_state" else decode_wrench
-        for k in np.flatnonzero(~batch.fast).tolist():
-            try:
-                stamps[rows[k]] = _stamp_ns(decode(raws[k], topic).header.stamp)
-            except BagError:
-                stamps[rows[k]] = -1  # garbage: placed after the message before it (below)
-    before = np.maximum.accumulate(np.where(stamps >= 0, np.arange(len(stamps)), -1)) if len(stamps) else stamps
-    stamps = np.where(before >= 0, stamps[np.maximum(before, 0)], -1)  # garbage: the stamp before it
-    order = np.argsort(stamps, kind="stable").tolist()  # ties keep the bag's order
-    times = np.maximum.accumulate(np.array([messages[i][2] for i in order], dtype=np.int64)).tolist()
-    return [(messages[i][0], messages[i][1], t, messages[i][3]) for i, t in zip(order, times)]
 
 
 def _stamps_ns(raws: list, kind: str, where: str) -> np.ndarray:

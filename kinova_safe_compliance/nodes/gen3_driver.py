@@ -192,9 +192,12 @@ class Gen3DriverNode(Node):
         if not self._started:
             if self.box is not None:
                 self.box.poll()  # the wrench publisher's start request must get through
-            ready = self._graph_ready()
-            self._ready_since = (now if self._ready_since is None else self._ready_since) if ready else None
-            settled = ready and now - self._ready_since >= self.params.values["lockstep_start_settle_s"]
+            if not self._graph_ready():
+                self._ready_since = None
+            elif self._ready_since is None:
+                self._ready_since = now
+            settled = (self._ready_since is not None
+                       and now - self._ready_since >= self.params.values["lockstep_start_settle_s"])
             if settled or now - self._created > _START_GATE_S:
                 self._started = True
                 self._apply_due()

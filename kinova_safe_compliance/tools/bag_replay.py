@@ -25,20 +25,17 @@ from __future__ import annotations
 
 import argparse
 import signal
-import struct
 import sys
 import time
 from pathlib import Path
 
 import yaml
-from rosbags.interfaces import Nodetype
 
-from kinova_safe_compliance.bags import BagError, TYPESTORE, bag_topics, iter_messages
+from kinova_safe_compliance.bags import BagError, bag_topics, header_stamp_ns, in_stamp_order, iter_messages
 
 __all__ = ["build_parser", "main"]
 
 _NS = 1_000_000_000
-_HEADERED = {}
 
 
 def _parse_params(items: list[str]) -> dict:
@@ -121,39 +118,6 @@ def _offline(args) -> int:
 
 # --- online ---------------------------------------------------------------------------------
 
-def _first_field_is_header(msgtype: str) -> bool:
-    if msgtype not in _HEADERED:
-        fields = TYPESTORE.fielddefs[msgtype][1]
-        first = fields[0][1] if fields else None
-        _HEADERED[msgtype] = bool(first) and first[0] == Nodetype.NAME and first[1] in ("std_msgs/msg/Header",
-                                                                           "builtin_interfaces/msg/Time")
-    return _HEADERED[msgtype]
-
-
-def _header_stamp_ns(msgtype: str, raw: bytes) -> int | None:
-    """The stamp of a message that starts with a Header (or is a Clock), read from its CDR bytes."""
-    if len(raw) < 12 or not _first_field_is_header(msgtype):
-        return None
-    sec, nanosec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
-    return sec * _NS + nanosec
-
-
-def _in_stamp_order(messages):
-    """The messages sorted by header stamp (ties and stampless ones keep the bag's order).
-
-    A recorder takes ready messages topic by topic, so a bag can hold the wrench stamped t after
-    the joint state stamped t + 1; a lockstep playback must send both of sample t before waiting
-    for its answer.
-    """
-    rows, last = [], -1
-    for index, row in enumerate(messages):
-        stamp = _header_stamp_ns(row[1], row[3])
-        last = stamp if stamp is not None else last
-        rows.append((last, index, row))
-    rows.sort(key=lambda r: (r[0], r[1]))
-    return [row for _, _, row in rows]
-
-
 def _online(args, ros_args) -> int:
     import rclpy
     from rclpy.qos import QoSProfile
@@ -217,7 +181,7 @@ def _online(args, ros_args) -> int:
         clock_ns = -1
         messages = iter_messages(args.bag, topics)
         if args.answered_by:
-            messages = _in_stamp_order(messages)
+            messages = in_stamp_order(messages)
         for topic, msgtype, timestamp, raw in messages:
             if stop:
                 break
@@ -230,13 +194,13 @@ def _online(args, ros_args) -> int:
                     while awaited not in answers and time.monotonic() < deadline and not stop:
                         rclpy.spin_once(node, timeout_sec=0.001)
                     unanswered += awaited not in answers
-                awaited = _header_stamp_ns(msgtype, raw)
+                awaited = header_stamp_ns(msgtype, raw)
             elif rate != float("inf"):
                 due = t0_wall + (timestamp - t0_bag) / _NS / rate
                 while (wait := due - time.monotonic()) > 0 and not stop:
                     time.sleep(min(wait, 0.05))
             if clock_pub is not None:
-                stamp = _header_stamp_ns(msgtype, raw)
+                stamp = header_stamp_ns(msgtype, raw)
                 if stamp is not None and stamp > clock_ns:
                     clock_ns = stamp
                     msg = Clock()

@@ -8,7 +8,6 @@ wait is bounded; numbers, not just "something arrived", are asserted.
 from __future__ import annotations
 
 import math
-import select
 import signal
 import socket
 import subprocess
@@ -395,7 +394,7 @@ def test_a_start_re_sent_on_silence_keeps_the_record_that_came_with_it(make_rig,
     rig.quiet()
     n, starts = len(rig.wrenches), rig.count("start_requests")
     box.publish(W + 1.0)  # the next step's record arrives...
-    rig.spin_until(lambda: select.select([node._client.fileno()], [], [], 0.0)[0])
+    rig.spin_until(node._datagram_waiting)
     monkeypatch.setattr(node, "_datagram_waiting", lambda: False)  # ...just after the check
     node._last_record_time -= 10.0
     node._last_start_time -= 10.0
