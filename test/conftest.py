@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -109,6 +110,25 @@ def rclpy_context():
 
 
 PYTHON = sys.executable
+
+
+def wait_for_line(proc, text: str, timeout: float) -> list[str]:
+    """The lines of ``proc``'s stdout up to the first that holds ``text``; fails if none came in
+    ``timeout`` s (read in a thread: a process that prints nothing more must not hang the test)."""
+    lines: list[str] = []
+    ended = threading.Event()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+            if text in line:
+                break
+        ended.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    if not ended.wait(timeout) or not lines or text not in lines[-1]:
+        raise AssertionError(f"no {text!r} within {timeout} s:\n{''.join(lines)}")
+    return lines
 
 
 def processes_of_domain(domain_id: int) -> list[str]:

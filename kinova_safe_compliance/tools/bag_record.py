@@ -5,9 +5,11 @@ rosbag2 (C++) is not installable here; this recorder subscribes to the chosen to
 bag that Jazzy's ``ros2 bag info`` and Foxglove open. Queues are deep (10000 per topic, and a
 shared-memory port of 8192 messages: ``config/fastdds_bag_record.xml``, unless the environment
 names a Fast DDS profile already), so a recorder that stalls for 100 steps of the graph loses
-nothing (:mod:`kinova_safe_compliance.tools.fastdds`). It stops on Ctrl-C, SIGTERM or after
-``--duration``, takes what is still queued, prints the count per topic and only then moves the bag
-from ``<out>.partial`` to ``<out>``.
+nothing (:mod:`kinova_safe_compliance.tools.fastdds`). So that its port is made with that size,
+it first removes its domain's port files that no process uses. It stops on Ctrl-C, SIGTERM or
+after ``--duration`` (not on Ctrl-Z: a stopped recorder can hold up the graph), takes what is
+still queued, prints the count per topic and only then moves the bag from ``<out>.partial`` to
+``<out>``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from kinova_safe_compliance.bags import BagError, BagWriter, qos_profile
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.nodes.common import qos_for
-from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, with_profile
+from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, remove_unused_ports, with_profile
 
 __all__ = ["BagRecorder", "default_topics", "main"]
 
@@ -124,11 +126,19 @@ def main(argv=None) -> int:
         print(f"bag_record: {error}", file=sys.stderr)
         return 1
     os.environ.update(with_profile(os.environ, BAG_RECORD_PROFILE))  # read when rclpy makes the participant
+    # A port file left by a killed process would be opened again with its old size instead of the profile's.
+    domain = os.environ.get("ROS_DOMAIN_ID") or "0"
+    removed = remove_unused_ports(int(domain)) if domain.isdigit() else []  # rcl reports a bad id
+    if removed:
+        print(f"bag_record: removed {len(removed)} unused shared-memory port files of this domain", flush=True)
     rclpy.init(args=ros_args)
     node = BagRecorder(writer, topics)
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    # Stopped inside a shared-memory port's lock, the recorder holds up every node that publishes to it.
+    signal.signal(signal.SIGTSTP, lambda *_: print("bag_record: Ctrl-Z ignored: a stopped recorder can hold up "
+                                                   "the nodes publishing to it (Ctrl-C ends it)", flush=True))
     end = time.monotonic() + args.duration if args.duration else None
     print(f"bag_record: recording {len(topics)} topics to {args.output}", flush=True)
     try:

@@ -22,13 +22,39 @@ at the start of a run (once in about 25 runs beside two busy processes, cause no
 
 A profile the user chose (``FASTRTPS_DEFAULT_PROFILES_FILE``, or ``FASTDDS_DEFAULT_PROFILES_FILE``
 of Fast DDS 3) is always kept.
+
+The port's size is set only by whoever creates its file (``/dev/shm/fastrtps_port<N>``, N from
+the domain and the participant index). A killed process leaves the files it had open, and the next
+participant with that N opens the old file again, at its old size, unless a listener on it looks
+dead. 12 of 30 stall tests beside two busy processes lost steps, 6 of them the newest 32-43 steps
+of the stall: the recorder's port had 512 messages (test domain ids repeat across runs). So
+``bag_record`` first removes the port files of its domain that nothing uses
+(:func:`remove_unused_ports`).
+
+Every process that has a port open checks each second that the port's waiting listeners still
+move, and takes one that has not for ``healthy_check_timeout_ms`` (1 s by default) for dead,
+dropping all that is queued for it: a recorder stopped for 2.5 s lost all 250 messages of a
+100 Hz topic (a test). The profile gives the recorder's port 5 s.
+
+A stop of the whole recorder process (SIGSTOP, Ctrl-Z) can also land while its listener holds its
+port's lock. Every writer that sends to it then waits on that lock: Fast DDS gives up after 1 s
+and remakes the port, and what was queued is lost. In 4 of 32 stall tests the 100 steps took
+3.3-7.5 s of wall time and the whole stall was lost, and in a fifth the graph hung for good. So
+``bag_record`` ignores Ctrl-Z, and the stall test undoes a stop during which the graph stands.
+RESULTS
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import os
+import re
+from pathlib import Path
+
 from kinova_safe_compliance.resources import config_path
 
-__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "with_profile"]
+__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "domain_port_range", "remove_unused_ports", "with_profile"]
 
 BAG_RECORD_PROFILE = "fastdds_bag_record.xml"
 #: Where Fast DDS looks for an XML profile file (2.x, what Jazzy ships, reads the first; 3.x the second).
@@ -47,3 +73,73 @@ def with_profile(env: dict, profile: str) -> dict:
         for name in PROFILE_VARIABLES:
             env[name] = path
     return env
+
+
+SHM_DIR = Path("/dev/shm")
+PORT_PREFIX = "fastrtps_port"  # Fast DDS 2.x: the segment of port N is /dev/shm/fastrtps_port<N>
+_PORT_FILE = re.compile(rf"{PORT_PREFIX}(\d+)$")
+
+
+def domain_port_range(domain_id: int) -> range:
+    """The RTPS ports of ``domain_id`` (7400 + 250 d + offset: its multicast and unicast ports)."""
+    base = 7400 + 250 * domain_id
+    return range(base, base + 250)
+
+
+def _mapped_ports(proc_dir: Path) -> set[str]:
+    """Names of the port files some process has mapped (the processes whose maps can be read)."""
+    names: set[str] = set()
+    for maps in proc_dir.glob("[0-9]*/maps"):
+        try:
+            text = maps.read_text()
+        except OSError:  # gone, or not ours to read
+            continue
+        # A "(deleted)" mapping is of an earlier file of that name, not of the one there now.
+        names.update(re.findall(rf"/({PORT_PREFIX}\d+)$", text, re.MULTILINE))
+    return names
+
+
+@contextlib.contextmanager
+def _listener_lock(port: Path):
+    """Take the port's exclusive listener lock (``<port>_el``, flock) if no listener holds it.
+
+    Yields whether the port is free of listeners (also when it has no lock file); while the block
+    runs, no participant can start listening on it.
+    """
+    try:
+        fd = os.open(port.with_name(port.name + "_el"), os.O_RDONLY)
+    except FileNotFoundError:
+        yield True
+        return
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+        else:
+            yield True
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def remove_unused_ports(domain_id: int, shm_dir: Path = SHM_DIR, proc_dir: Path = Path("/proc")) -> list[Path]:
+    """Remove this user's port files of ``domain_id`` that no process has mapped and no listener
+    holds, so that a participant made next creates its port with its own profile.
+
+    Returns:
+        the files removed.
+    """
+    ports, mapped = domain_port_range(domain_id), _mapped_ports(proc_dir)
+    removed = []
+    for path in sorted(shm_dir.glob(f"{PORT_PREFIX}*")):
+        match = _PORT_FILE.match(path.name)
+        if not match or int(match.group(1)) not in ports or path.name in mapped:
+            continue
+        with _listener_lock(path) as free:
+            try:
+                if free and path.stat().st_uid == os.getuid():
+                    path.unlink()
+                    removed.append(path)
+            except FileNotFoundError:  # removed meanwhile
+                continue
+    return removed
