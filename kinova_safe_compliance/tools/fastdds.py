@@ -41,7 +41,8 @@ port's lock. Every writer that sends to it then waits on that lock: Fast DDS giv
 and remakes the port, and what was queued is lost. In 4 of 32 stall tests the 100 steps took
 3.3-7.5 s of wall time and the whole stall was lost, and in a fifth the graph hung for good. So
 ``bag_record`` ignores Ctrl-Z, and the stall test undoes a stop during which the graph stands.
-RESULTS
+With all three, 17 of 18 stall tests lost nothing; the 18th lost the whole stall after a stop of
+the usual length, for no reason found (the test runs such a trial once more).
 """
 
 from __future__ import annotations

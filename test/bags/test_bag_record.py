@@ -187,8 +187,8 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
     A stop that lands while the recorder's listener holds its port's lock holds up every writer
     that sends to it: Fast DDS times the lock out after 1 s and remakes the port, which lost the
     whole stall (the 100 steps took 3.3-7.5 s of wall time in 4 of 32 runs), and in a fifth the
-    graph hung for good. A stop during which the graph does not move on 3 steps in 0.25 s of wall time is
-    therefore undone at once, before that timeout, and tried again 0.1 s (simulated) later.
+    graph hung for good. A stop during which the graph does not move on 3 steps in 0.25 s of wall
+    time is therefore undone at once, before that timeout, and tried again 0.1 s (simulated) later.
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

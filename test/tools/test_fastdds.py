@@ -131,7 +131,7 @@ def test_the_recorder_makes_its_port_anew_where_a_killed_process_left_one(spawn,
     recorder = spawn([PYTHON, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(tmp_path / "bag"),
                       "--topics", "/gen3/joint_states", "--duration", "20"], env=env)
     lines = wait_for_line(recorder, "bag_record: recording", 30)  # printed once its participant exists
-    assert lines[0].startswith("bag_record: removed "), lines
     made = port.stat()
-    assert made.st_ino != left.st_ino and made.st_size > left.st_size  # 8192 messages, not 512
+    assert made.st_ino != left.st_ino and made.st_size > left.st_size, (left, made)  # 8192 messages, not 512
+    assert lines[0].startswith("bag_record: removed "), lines
     assert remove_unused_ports(domain) == [] and port.stat().st_ino == made.st_ino  # in use: kept
