@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import random
 import signal
 import socket
 import subprocess
 import time
 from pathlib import Path
 
-__all__ = ["ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
+__all__ = ["FREE_PORT_RANGE", "ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
 
 _DOMAIN_IDS = 100  # 1..100: inside the range ROS 2 documents as safe on Linux (0..101)
 
@@ -51,11 +52,32 @@ class RosEnvironment:
         return env
 
 
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port nobody has bound on ``host`` right now (the kernel's pick for port 0)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
+#: Where :func:`free_udp_port` looks: below Fast DDS's ports (7400 + 250 d + offset, every domain) and
+#: below the kernel's ephemeral range (32768-60999 here), from which any process's unbound or
+#: connected socket may take a port at any time.
+FREE_PORT_RANGE = range(2000, 7400)
+
+
+def free_udp_port(host: str = "127.0.0.1", rng: random.Random | None = None) -> int:
+    """A UDP port nobody has bound on ``host`` right now, from :data:`FREE_PORT_RANGE`.
+
+    Not the kernel's pick for port 0: that is an ephemeral port, and once it is released the
+    kernel may hand it to the next socket that connects (a CI run's F/T client got the port the
+    simulated box was then to bind).
+
+    Raises:
+        OSError: if 200 tries found none.
+    """
+    rng = rng or random.SystemRandom()
+    for _ in range(200):
+        port = rng.randrange(FREE_PORT_RANGE.start, FREE_PORT_RANGE.stop)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            try:
+                sock.bind((host, port))
+            except OSError:
+                continue
+            return port
+    raise OSError(f"no free UDP port on {host} in {FREE_PORT_RANGE.start}-{FREE_PORT_RANGE.stop - 1}")
 
 
 def descendants(pid: int) -> list[int]:

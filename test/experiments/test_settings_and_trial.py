@@ -2,13 +2,16 @@
 
 import dataclasses
 import re
+import socket
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import yaml
 
-from kinova_safe_compliance.experiments.processes import ManagedProcess, RosEnvironment, descendants, free_udp_port
+from kinova_safe_compliance.experiments.processes import (FREE_PORT_RANGE, ManagedProcess, RosEnvironment, descendants,
+                                                          free_udp_port)
 from kinova_safe_compliance.experiments.registry import EXPERIMENTS, load_experiment
 from kinova_safe_compliance.experiments.settings import SettingsError, load_settings, merge
 from kinova_safe_compliance.experiments.trial import Trial, TrialError, TrialRunner, format_parameter
@@ -96,7 +99,26 @@ def test_ros_environment_isolates_the_run():
     assert "ROS_LOCALHOST_ONLY" not in env and env["PATH"] == "/bin"
     with pytest.raises(ValueError, match="0..232"):
         RosEnvironment(300)
-    assert 1024 <= free_udp_port() < 65536
+
+
+
+def test_a_free_udp_port_is_outside_the_ephemeral_range_and_skips_bound_ones():
+    low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    ports = {free_udp_port() for _ in range(20)}
+    assert all(port in FREE_PORT_RANGE and port < low and port < 7400 for port in ports), ports
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", FREE_PORT_RANGE.start))
+        assert free_udp_port(rng=_Picks(FREE_PORT_RANGE.start, FREE_PORT_RANGE.start + 1)) == FREE_PORT_RANGE.start + 1
+
+
+class _Picks:
+    """A random source that picks the given ports in turn."""
+
+    def __init__(self, *ports: int):
+        self._ports = iter(ports)
+
+    def randrange(self, start: int, stop: int) -> int:
+        return next(self._ports)
 
 
 STUBBORN = """
