@@ -20,7 +20,7 @@ from kinova_safe_compliance.contract import load_contract
 from ..conftest import wait_for_line
 
 ROOT = Path(__file__).resolve().parents[2]
-PUBLISHER = Path(__file__).with_name("publish_1khz.py")
+PUBLISHER = Path(__file__).with_name("publish_ticks.py")
 TOPICS = ["/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/external_torque", "/gen3/joint_command"]
 SECONDS = 60
 
@@ -103,31 +103,6 @@ def test_metadata_has_what_jazzy_ros2_bag_info_reads(lockstep_bag):
     assert total == info["message_count"] == info["files"][0]["message_count"]
 
 
-_TALKER_100HZ = """
-import sys, time
-import rclpy
-from sensor_msgs.msg import JointState
-from kinova_safe_compliance.nodes.common import qos_for
-rclpy.init()
-node = rclpy.create_node("talker_100hz")
-pub = node.create_publisher(JointState, "/gen3/joint_states", qos_for("/gen3/joint_states"))
-end = time.monotonic() + 30
-while pub.get_subscription_count() < 1 and time.monotonic() < end:
-    rclpy.spin_once(node, timeout_sec=0.05)
-time.sleep(0.5)  # the subscriber's side of discovery
-print("talking", flush=True)
-msg = JointState(name=[f"joint_{i}" for i in range(1, 8)], position=[0.0] * 7, velocity=[0.0] * 7, effort=[0.0] * 7)
-start = time.monotonic()
-for k in range(int(sys.argv[1])):
-    while time.monotonic() < start + 0.01 * k:
-        time.sleep(0.001)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10_000_000, 1_000_000_000)
-    pub.publish(msg)
-time.sleep(0.5)  # samples in flight
-print("done", flush=True)
-"""
-
-
 @pytest.mark.slow
 def test_a_recorder_stopped_for_2_5_s_of_wall_time_is_not_taken_for_dead(spawn, tmp_path):
     """Each process that has a port open takes a waiting listener that has not moved for the
@@ -137,15 +112,16 @@ def test_a_recorder_stopped_for_2_5_s_of_wall_time_is_not_taken_for_dead(spawn, 
     recorder = spawn([sys.executable, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(bag),
                       "--topics", "/gen3/joint_states"])
     wait_for_line(recorder, "bag_record: recording", 30)
-    talker = spawn([sys.executable, "-c", _TALKER_100HZ, "500"])  # 5 s at 100 Hz
-    wait_for_line(talker, "talking", 30)
+    talker = spawn([sys.executable, str(PUBLISHER), "5", "1", "100", "/gen3/joint_states"])  # 500 messages
+    wait_for_line(talker, "publishing", 30)
     time.sleep(1.0)
     os.kill(recorder.pid, signal.SIGSTOP)
     try:
         time.sleep(2.5)
     finally:
         os.kill(recorder.pid, signal.SIGCONT)
-    wait_for_line(talker, "done", 30)
+    out, _ = talker.communicate(timeout=60)
+    assert talker.returncode == 0 and "published /gen3/joint_states 500" in out, out
     recorder.send_signal(signal.SIGINT)
     log, _ = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, log

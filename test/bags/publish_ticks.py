@@ -1,8 +1,9 @@
-"""Test helper (run as a script): publish joint states, wrench, τ̂e and command at 1 kHz, counted.
+"""Test helper (run as a script): publish joint states, wrench, τ̂e and command at a fixed rate, counted.
 
-Usage: publish_1khz.py SECONDS SUBSCRIBERS. Waits until every topic has SUBSCRIBERS matched
-subscriptions, then publishes one message per topic per 1 ms tick (absolute deadlines) for
-SECONDS, stamped k ms for tick k, and prints ``published <topic> <count>`` per topic.
+Usage: publish_ticks.py SECONDS SUBSCRIBERS [RATE_HZ [TOPIC ...]] (1000 Hz and the four topics by
+default). Waits until every topic has SUBSCRIBERS matched subscriptions, prints ``publishing``,
+then publishes one message per topic per tick (absolute deadlines) for SECONDS, stamped k / RATE_HZ
+for tick k, and prints ``published <topic> <count>`` per topic.
 """
 
 import sys
@@ -21,11 +22,13 @@ NAMES = [f"joint_{i}" for i in range(1, 8)]
 
 def main() -> int:
     seconds, subscribers = float(sys.argv[1]), int(sys.argv[2])
+    rate = float(sys.argv[3]) if len(sys.argv) > 3 else 1000.0
+    topics = {topic: TOPICS[topic] for topic in sys.argv[4:]} or TOPICS
     rclpy.init()
-    node = rclpy.create_node("publish_1khz")
-    pubs = {topic: node.create_publisher(kind, topic, qos_for(topic)) for topic, kind in TOPICS.items()}
+    node = rclpy.create_node("publish_ticks")
+    pubs = {topic: node.create_publisher(kind, topic, qos_for(topic)) for topic, kind in topics.items()}
     msgs = {}
-    for topic, kind in TOPICS.items():
+    for topic, kind in topics.items():
         msg = kind()
         if kind is JointState:
             msg.name = NAMES
@@ -38,22 +41,24 @@ def main() -> int:
     deadline = time.monotonic() + 30.0
     while any(p.get_subscription_count() < subscribers for p in pubs.values()):
         if time.monotonic() > deadline:
-            print("publish_1khz: no recorder", flush=True)
+            print("publish_ticks: no recorder", flush=True)
             return 1
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.5)  # the subscriber's side of discovery
-    counts = dict.fromkeys(TOPICS, 0)
-    ticks = int(round(seconds * 1000))
+    print("publishing", flush=True)
+    counts = dict.fromkeys(topics, 0)
+    period_ns = int(round(1e9 / rate))
+    ticks = int(round(seconds * rate))
     start = time.monotonic()
     late = 0
     for k in range(ticks):
-        due = start + k * 1e-3
+        due = start + k * period_ns * 1e-9
         while (wait := due - time.monotonic()) > 0:
             time.sleep(wait if wait > 2e-4 else 0)
         if time.monotonic() - due > 0.005:
             late += 1
         for topic, msg in msgs.items():
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * period_ns, 1_000_000_000)
             pubs[topic].publish(msg)
             counts[topic] += 1
     elapsed = time.monotonic() - start
