@@ -33,8 +33,9 @@ of the stall: the recorder's port had 512 messages (test domain ids repeat acros
 
 Every process that has a port open checks each second that the port's waiting listeners still
 move, and takes one that has not for ``healthy_check_timeout_ms`` (1 s by default) for dead,
-dropping all that is queued for it: a recorder stopped for 2.5 s lost all 250 messages of a
-100 Hz topic (a test). The profile gives the recorder's port 5 s.
+dropping all that is queued for it: a recorder stopped for 4 s lost all 400 messages of a
+100 Hz topic in 4 runs of 4 (stopped for 2.5 s, in 2 of 4; a test). The profile gives the
+recorder's port 5 s.
 
 A stop of the whole recorder process (SIGSTOP, Ctrl-Z) can also land while its listener holds its
 port's lock. Every writer that sends to it then waits on that lock: Fast DDS gives up after 1 s

@@ -104,29 +104,29 @@ def test_metadata_has_what_jazzy_ros2_bag_info_reads(lockstep_bag):
 
 
 @pytest.mark.slow
-def test_a_recorder_stopped_for_2_5_s_of_wall_time_is_not_taken_for_dead(spawn, tmp_path):
+def test_a_recorder_stopped_for_4_s_of_wall_time_is_not_taken_for_dead(spawn, tmp_path):
     """Each process that has a port open takes a waiting listener that has not moved for the
     port's health-check time (Fast DDS: 1 s) for dead, and drops all that is queued for it. The
-    recorder's port waits 5 s. 250 messages of one writer fit its segment and the port."""
+    recorder's port waits 5 s. 400 messages of one writer fit its segment and the port."""
     bag = tmp_path / "rec"
     recorder = spawn([sys.executable, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(bag),
                       "--topics", "/gen3/joint_states"])
     wait_for_line(recorder, "bag_record: recording", 30)
-    talker = spawn([sys.executable, str(PUBLISHER), "5", "1", "100", "/gen3/joint_states"])  # 500 messages
+    talker = spawn([sys.executable, str(PUBLISHER), "6", "1", "100", "/gen3/joint_states"])  # 600 messages
     wait_for_line(talker, "publishing", 30)
     time.sleep(1.0)
     os.kill(recorder.pid, signal.SIGSTOP)
     try:
-        time.sleep(2.5)
+        time.sleep(4.0)
     finally:
         os.kill(recorder.pid, signal.SIGCONT)
     out, _ = talker.communicate(timeout=60)
-    assert talker.returncode == 0 and "published /gen3/joint_states 500" in out, out
+    assert talker.returncode == 0 and "published /gen3/joint_states 600" in out, out
     recorder.send_signal(signal.SIGINT)
     log, _ = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, log
     stamps = read_bag(bag, ["/gen3/joint_states"])["/gen3/joint_states"].stamp_ns
-    missing = sorted(set(range(500)) - set((stamps // 10_000_000).tolist()))
+    missing = sorted(set(range(600)) - set((stamps // 10_000_000).tolist()))
     assert not missing, (missing[0], missing[-1], len(missing))
 
 
