@@ -19,6 +19,8 @@ import subprocess
 import time
 from pathlib import Path
 
+from kinova_safe_compliance.tools.fastdds import domain_port_range
+
 __all__ = ["FREE_PORT_RANGE", "ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
 
 _DOMAIN_IDS = 100  # 1..100: inside the range ROS 2 documents as safe on Linux (0..101)
@@ -55,7 +57,7 @@ class RosEnvironment:
 #: Where :func:`free_udp_port` looks: below Fast DDS's ports (7400 + 250 d + offset, every domain) and
 #: below the kernel's ephemeral range (32768-60999 here), from which any process's unbound or
 #: connected socket may take a port at any time.
-FREE_PORT_RANGE = range(2000, 7400)
+FREE_PORT_RANGE = range(2000, domain_port_range(0).start)
 
 
 def free_udp_port(host: str = "127.0.0.1", rng: random.Random | None = None) -> int:
