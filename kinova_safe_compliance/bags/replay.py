@@ -132,10 +132,11 @@ def estimator_parameters(config: str | Path | None = None, overrides: dict | Non
 
 def read_inputs(path: str | Path) -> list:
     """The estimator's input messages of a bag, (topic, type, bag timestamp [ns], CDR bytes), in
-    the bag's order: its joint states, and its wrenches if it has any (else residual only).
+    the bag's order: its joint states, and its wrenches if it has any (else residual only). An
+    unfinished MCAP file gives those of its complete chunks, with a ``BagRecoveredWarning``.
 
     Raises:
-        BagError: a missing, truncated or corrupt bag, no joint states, or an input topic of the
+        BagError: a missing, interrupted or corrupt bag, no joint states, or an input topic of the
             wrong type.
     """
     topics = [JOINT_STATES] + ([WRENCH] if WRENCH in bag_topics(path) else [])
@@ -398,7 +399,8 @@ def replay_estimator(path: str | Path, params: dict, outputs=tuple(ESTIMATOR_OUT
         messages: the bag's inputs if already read (:func:`read_inputs`), else they are read.
 
     Raises:
-        BagError: a missing, truncated or corrupt bag, an input topic missing or of the wrong type.
+        BagError: a missing, interrupted or corrupt bag, an input topic missing or of the wrong type
+            (a truncated MCAP file is replayed up to its last complete chunk, with a warning).
     """
     replay = EstimatorReplay(params, outputs)
     messages = read_inputs(path) if messages is None else messages

@@ -8,8 +8,16 @@ names a Fast DDS profile already), so a recorder that stalls for 100 steps of th
 nothing (:mod:`kinova_safe_compliance.tools.fastdds`). So that its port is made with that size,
 it first removes its domain's port files that no process uses. It stops on Ctrl-C, SIGTERM or
 after ``--duration`` (not on Ctrl-Z: a stopped recorder can hold up the graph), takes what is
-still queued, prints the count per topic and only then moves the bag from ``<out>.partial`` to
-``<out>``.
+still queued, prints the count per topic and only then moves the bag from ``<out>.partial/<name>``
+to ``<out>``.
+
+Until then the bag is in ``<out>.partial/<name>`` (its startup line names it), and all that the
+recorder took more than 0.55 s ago is on disk: :class:`~kinova_safe_compliance.bags.BagWriter`
+writes an MCAP chunk out once its oldest message is 0.5 s old, checked at each message and, when
+none arrive, every 50 ms. A recorder killed with SIGKILL (or by a crash, or the OOM killer)
+leaves that directory with an unfinished MCAP file and no ``metadata.yaml``; ``bag_replay`` and
+:func:`~kinova_safe_compliance.bags.read_bag` read it up to its last complete chunk and say how
+much that is.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 
-from kinova_safe_compliance.bags import BagError, BagWriter, qos_profile
+from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, qos_profile
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, remove_unused_ports, with_profile
@@ -140,10 +148,12 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTSTP, lambda *_: print("bag_record: Ctrl-Z ignored: a stopped recorder can hold up "
                                                    "the nodes publishing to it (Ctrl-C ends it)", flush=True))
     end = time.monotonic() + args.duration if args.duration else None
-    print(f"bag_record: recording {len(topics)} topics to {args.output}", flush=True)
+    print(f"bag_record: recording {len(topics)} topics to {args.output} (until it stops cleanly: in "
+          f"{writer.staged}, on disk but for its last {FLUSH_INTERVAL_S:g} s)", flush=True)
     try:
         while not stop and (end is None or time.monotonic() < end):
             node.take(0.05)
+            writer.flush_if_due()  # when nothing arrives, the last messages still reach the disk
         _drain(node)
     finally:
         counts = dict(writer.counts)

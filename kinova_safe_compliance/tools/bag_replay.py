@@ -17,8 +17,10 @@ else the header stamps of the replayed messages (for nodes with ``use_sim_time``
 after the previous one's answer (its stamp on TOPIC) arrived, so a lockstep bag replayed into a
 live torque_estimator gives the recorded τ̂e bit for bit.
 
-A missing, truncated or corrupt bag, or one with the wrong message types, ends with one line on
-stderr and exit code 1.
+A missing or corrupt bag, or one with the wrong message types, ends with one line on stderr and
+exit code 1. A bag whose MCAP file is unfinished (a killed recorder's ``<out>.partial/<name>``, or
+a file cut short) is replayed up to its last complete chunk, after one ``bag_replay: warning:``
+line on stderr that says how many messages and how much time that is.
 """
 
 from __future__ import annotations
@@ -27,11 +29,19 @@ import argparse
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import yaml
 
-from kinova_safe_compliance.bags import BagError, bag_topics, header_stamp_ns, in_stamp_order, iter_messages
+from kinova_safe_compliance.bags import (
+    BagError,
+    BagRecoveredWarning,
+    bag_topics,
+    header_stamp_ns,
+    in_stamp_order,
+    iter_messages,
+)
 
 __all__ = ["build_parser", "main"]
 
@@ -266,17 +276,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _warnings_as_lines(show):
+    """A ``warnings.showwarning`` that prints a recovered bag's note as one ``bag_replay:`` line."""
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, BagRecoveredWarning):
+            print(f"bag_replay: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            show(message, category, filename, lineno, file, line)
+    return show_warning
+
+
 def main(argv=None) -> int:
     args, ros_args = build_parser().parse_known_args(argv)
-    try:
-        if args.command in ("offline", "estimate"):
-            if ros_args:
-                build_parser().error(f"unrecognized arguments: {' '.join(ros_args)}")
-            return _offline(args)
-        return _online(args, ros_args)
-    except BagError as error:
-        print(f"bag_replay: {error}", file=sys.stderr)
-        return 1
+    with warnings.catch_warnings():  # restores the filters and showwarning
+        warnings.simplefilter("once", BagRecoveredWarning)  # each bag is opened more than once
+        warnings.showwarning = _warnings_as_lines(warnings.showwarning)
+        try:
+            if args.command in ("offline", "estimate"):
+                if ros_args:
+                    build_parser().error(f"unrecognized arguments: {' '.join(ros_args)}")
+                return _offline(args)
+            return _online(args, ros_args)
+        except BagError as error:
+            print(f"bag_replay: {error}", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":

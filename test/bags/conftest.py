@@ -51,19 +51,25 @@ def wrench_cdr(k: int, w, frame="ft_frame") -> bytes:
     return bytes(TYPESTORE.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
 
 
-def make_synthetic_bag(path, seconds: float, seed: int = 0, corrupt_at: int | None = None):
+def make_synthetic_bag(path, seconds: float, seed: int = 0, corrupt_at: int | None = None, compress: bool = False,
+                       chunk_s: float | None = None):
     """Joint states and wrenches stamped k ms (a lockstep run's pairing), smooth motion, noise.
 
     ``corrupt_at``: the joint state of that sample is written as garbage bytes (undecodable).
+    ``chunk_s``: the writer's flush interval on a clock at the bag's time (1 ms a sample), so an
+    MCAP chunk holds ``chunk_s`` of samples; default: the writer's own on the real clock (a chunk
+    per 0.5 s of writing or per MiB, whichever comes first).
     """
     rng = np.random.default_rng(seed)
-    writer = BagWriter(path)
+    fake_s = [0.0]
+    timing = {} if chunk_s is None else {"flush_interval_s": chunk_s, "clock": lambda: fake_s[0]}
+    writer = BagWriter(path, compress=compress, **timing)
     writer.add_topic("/gen3/joint_states", "sensor_msgs/msg/JointState", qos_profile("best_effort", depth=5))
     writer.add_topic("/ft_sensor/wrench", "geometry_msgs/msg/WrenchStamped", qos_profile("best_effort", depth=5))
     recv0 = 1_700_000_000_000_000_000
     w = np.arange(1, 8)
     for k in range(int(round(seconds * 1000))):
-        t = k * 1e-3
+        t = fake_s[0] = k * 1e-3
         q, v = Q0 + 0.1 * np.sin(w * t), 0.1 * w * np.cos(w * t)
         writer.write("/ft_sensor/wrench", recv0 + k * 1_000_000, wrench_cdr(k, rng.normal(size=6)))
         raw = b"\x00\x01\x00\x00\xff\xff\xff\x7f" if k == corrupt_at else joint_state_cdr(k, q, v, rng.normal(size=7))

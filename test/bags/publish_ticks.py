@@ -1,9 +1,12 @@
 """Test helper (run as a script): publish joint states, wrench, τ̂e and command at a fixed rate, counted.
 
-Usage: publish_ticks.py SECONDS SUBSCRIBERS [RATE_HZ [TOPIC ...]] (1000 Hz and the four topics by
-default). Waits until every topic has SUBSCRIBERS matched subscriptions, prints ``publishing``,
-then publishes one message per topic per tick (absolute deadlines) for SECONDS, stamped k / RATE_HZ
-for tick k, and prints ``published <topic> <count>`` per topic.
+Usage: publish_ticks.py [--progress N] SECONDS SUBSCRIBERS [RATE_HZ [TOPIC ...]] (1000 Hz and the
+four topics by default). Waits until every topic has SUBSCRIBERS matched subscriptions, prints
+``publishing``, then publishes one message per topic per tick (absolute deadlines) for SECONDS,
+stamped k / RATE_HZ for tick k, and prints ``published <topic> <count>`` per topic. With
+``--progress N`` it also prints ``tick <k> <CLOCK_MONOTONIC ns>`` once tick k of every topic is
+published, for every k divisible by N (how far it was at a given time, for a test that kills a
+recorder).
 """
 
 import sys
@@ -21,9 +24,13 @@ NAMES = [f"joint_{i}" for i in range(1, 8)]
 
 
 def main() -> int:
-    seconds, subscribers = float(sys.argv[1]), int(sys.argv[2])
-    rate = float(sys.argv[3]) if len(sys.argv) > 3 else 1000.0
-    topics = {topic: TOPICS[topic] for topic in sys.argv[4:]} or TOPICS
+    argv = sys.argv[1:]
+    progress = 0
+    if argv[:1] == ["--progress"]:
+        progress, argv = int(argv[1]), argv[2:]
+    seconds, subscribers = float(argv[0]), int(argv[1])
+    rate = float(argv[2]) if len(argv) > 2 else 1000.0
+    topics = {topic: TOPICS[topic] for topic in argv[3:]} or TOPICS
     rclpy.init()
     node = rclpy.create_node("publish_ticks")
     pubs = {topic: node.create_publisher(kind, topic, qos_for(topic)) for topic, kind in topics.items()}
@@ -61,6 +68,8 @@ def main() -> int:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * period_ns, 1_000_000_000)
             pubs[topic].publish(msg)
             counts[topic] += 1
+        if progress and k % progress == 0:
+            print(f"tick {k} {time.monotonic_ns()}", flush=True)
     elapsed = time.monotonic() - start
     # Keep the writers alive a moment: best-effort samples still in flight when the process ends
     # would be lost with it, and the recorder is only stopped after this process exits.

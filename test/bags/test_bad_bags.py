@@ -1,4 +1,9 @@
-"""Bad bags: one clear line, a non-zero exit, and no output that looks complete."""
+"""Bad bags: one clear line, a non-zero exit, and no output that looks complete.
+
+A truncated MCAP file is not among them: it is read up to its last complete chunk, with a warning
+(test_bag_truncation.py). A finished MCAP file without its metadata.yaml still is: a recorder that
+finishes the file writes metadata.yaml right after, so its absence is damage, not a kill.
+"""
 
 from __future__ import annotations
 
@@ -24,12 +29,6 @@ def _copy(good, tmp_path, name):
     bag = tmp_path / name
     shutil.copytree(good, bag)
     return bag, next(bag.glob("*.mcap"))
-
-
-def _truncated(good, tmp_path):
-    bag, data = _copy(good, tmp_path, "truncated")
-    data.write_bytes(data.read_bytes()[: data.stat().st_size * 2 // 3])
-    return bag
 
 
 def _corrupt(good, tmp_path):
@@ -94,7 +93,6 @@ def _says(line: str, words) -> bool:
 CASES = {
     "missing": (lambda good, tmp: tmp / "nothing_here", "no bag at"),
     "interrupted": (_interrupted, "an interrupted recording"),
-    "truncated": (_truncated, "cannot read the bag"),
     "corrupt": (_corrupt, ("is corrupt", "cannot decode")),  # a damaged chunk, or damaged message bytes
     "no_metadata": (_no_metadata, "cannot read the bag"),
     "wrong_types": (_wrong_types, "/gen3/joint_states has type geometry_msgs/msg/WrenchStamped, "
@@ -120,7 +118,7 @@ def test_offline_replay_of_a_bad_bag(good, tmp_path, case, output):
     assert leftovers == [], leftovers  # neither the output nor a .partial of it
 
 
-@pytest.mark.parametrize("case", ["truncated", "corrupt", "wrong_types", "missing"])
+@pytest.mark.parametrize("case", ["corrupt", "wrong_types", "missing"])
 def test_online_replay_of_a_bad_bag(good, tmp_path, case):
     make, words = CASES[case]
     bag = make(good, tmp_path)
@@ -140,7 +138,7 @@ def test_online_replay_of_a_bad_bag(good, tmp_path, case):
 
 
 def test_the_library_raises_bag_errors(good, tmp_path):
-    for case in ("truncated", "corrupt", "no_metadata", "missing"):
+    for case in ("corrupt", "no_metadata", "missing"):
         bag = CASES[case][0](good, tmp_path)
         with pytest.raises(BagError):
             read_bag(bag)

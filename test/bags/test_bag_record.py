@@ -227,10 +227,8 @@ def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, l
     assert len(pids) == 1 and stopped is not None and 0.5 <= stopped < 1.2, done  # mid-run
     assert resumed - stopped >= 0.1 - 1e-6, done
     data = read_bag(bag)
-    assert len(data["/clock"].stamp_ns) == 3000
-    steps = set(range(3000))
-    return done[0], {topic: sorted(steps - set((data[topic].stamp_ns // 1_000_000).tolist()))
-                     for topic in topics if topic != "/clock"}
+    steps = set(range(3000))  # /clock's stamps are the steps too: its losses count like the others'
+    return done[0], {topic: sorted(steps - set((data[topic].stamp_ns // 1_000_000).tolist())) for topic in topics}
 
 
 @pytest.mark.slow
