@@ -24,6 +24,20 @@ publishes the newest record as a ``geometry_msgs/WrenchStamped`` in ``frame_id``
   stamp) makes diagnostics ERROR, and the start request is re-sent every ``silence_timeout_s``
   (the start itself may have been lost, or the box rebooted), so the node reconnects by itself.
   A re-sent start keeps the datagrams already waiting: they arrived after the silence was judged.
+  A pending socket error is not a waiting datagram: with nothing at the address, each start
+  comes back as ICMP "port unreachable", which makes the socket readable (the node used to take
+  that for records and said "records from ... again" after every re-sent start).
+* Link events, one log line each, once per event: "no box at ADDR" when the client counts an
+  ICMP destination-unreachable error and no record came since; "no record from ADDR" on silence
+  before any record; "lost the stream from ADDR" on silence after records (counted in
+  ``streams_lost``); "records from ADDR" when records arrive after any of these (and at the
+  first record). A real box streams only to the newest requester, so when another client takes
+  the stream this node just sees silence; it takes the stream back with its re-sent start, and
+  the first record after it tells what happened: rdt_sequence going on means the records were
+  lost on the way; a new stream with ft_sequence (never reset by a start) further on means the
+  box went on running (another client's start, or a stop); ft_sequence going back means it
+  rebooted. Two clients that both re-send on silence take the stream from each other in turn:
+  each loss is logged and counted.
 * Start gate. With ``min_subscribers > 0`` the first start request waits until that many
   subscribers are matched on ``/ft_sensor/wrench``: a best-effort sample published before a
   subscriber matched is lost to it, and in lockstep the estimator and a recorder must both get
@@ -69,6 +83,7 @@ from kinova_safe_compliance.nodes.common import (
 from kinova_safe_compliance.nodes.common.spin import HotPublisher
 from kinova_safe_compliance.nodes.common.wrench import WrenchIO
 from kinova_safe_compliance.rdt import RdtClient, RdtError, StatusLevel
+from kinova_safe_compliance.rejections import RejectionCounts
 
 __all__ = ["Counters", "WrenchPublisherNode", "main", "tool_gravity_wrench"]
 
@@ -80,6 +95,9 @@ _NS = 1_000_000_000
 _U32 = 2**32
 _HOUSEKEEPING_PERIOD = 0.02  # [s] silence checks; well below any sensible silence_timeout_s
 _SELECT_TIMEOUT = 0.05  # [s] the reader looks at the stop flag at least this often
+# The link to the box, as diagnostics' "link" says; every change is logged once (module docstring).
+_HOLDING, _STARTING, _STREAMING = "holding", "starting", "streaming"
+_SILENT, _LOST, _NO_BOX = "silent", "lost", "no_box"
 _LEVELS = {StatusLevel.OK: DiagnosticStatus.OK, StatusLevel.WARN: DiagnosticStatus.WARN,
            StatusLevel.ERROR: DiagnosticStatus.ERROR}
 
@@ -94,6 +112,7 @@ class Counters:
     non_finite_withheld: int = 0      # cannot happen with finite inputs; guarded anyway
     start_requests: int = 0           # 0x0002 sent: the first, re-sends while silent, biases
     start_failures: int = 0           # a request that could not be sent (nobody at the address)
+    streams_lost: int = 0             # silence after records: another client took it, or the box stopped
     biases: int = 0
     joint_states_rejected: int = 0
     reader_errors: int = 0            # unexpected exceptions in the reader thread, survived
@@ -166,6 +185,7 @@ class WrenchPublisherNode(Node):
         except RdtError as error:
             raise ValueError(str(error)) from None
         self.counters = Counters()
+        self.rejections = RejectionCounts()  # per input and cause, in diagnostics
         self._lock = threading.Lock()  # the client and the counters: reader vs executor
         self._poll_period = values["poll_period_s"]
         self.realtime_priority = values["realtime_priority"]  # run_node applies it, reader thread included
@@ -181,6 +201,9 @@ class WrenchPublisherNode(Node):
         self._last_error = ""
         self._min_subscribers = values["min_subscribers"]
         self._holding = self._min_subscribers > 0  # the start gate (module docstring)
+        self._link = _HOLDING if self._holding else _STARTING
+        self._unreachable_seen = 0  # the client's ICMP error count at the last link check
+        self._loss = None  # (rdt_sequence, ft_sequence, time) of the newest record when the stream was lost
 
         # In-process to a composed graph's estimator (nodes.common.spin), else DDS.
         self._pub = HotPublisher(self.create_publisher(WrenchStamped, WRENCH, qos_for(WRENCH)))
@@ -251,6 +274,8 @@ class WrenchPublisherNode(Node):
             if not samples:
                 return False
             now = time.monotonic()
+            if self._link != _STREAMING:
+                self._records_again(samples[0], now)
             self._last_sample, self._last_record_time = samples[-1], now
             # poll_period_s = 0 republishes every record, also those of a burst (a late wake-up
             # of this thread finds two or three); > 0 publishes the newest of each drain.
@@ -294,12 +319,14 @@ class WrenchPublisherNode(Node):
 
     # --- the executor: joint states, bias, silence, diagnostics ------------------------------
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, raw: bytes) -> None:
         try:
-            (q,) = self._io.read(msg, ("position",))
+            (q,) = self._io.read(self._io.decode(raw), ("position",))
         except JointStateError as error:
             self.counters.joint_states_rejected += 1
-            self.get_logger().warning(f"rejected joint state: {error}", throttle_duration_sec=1.0)
+            line = self.rejections.reject(JOINT_STATES, error, time.monotonic())
+            if line is not None:
+                self.get_logger().warning(line)
             return
         self._dynamics.compute(q, np.zeros(self._io.n))
         rotation = self._dynamics.frame_pose(MODEL_FRAME)[:3, :3]
@@ -312,8 +339,8 @@ class WrenchPublisherNode(Node):
             if self._dynamics is None:
                 self._dynamics = Gen3Dynamics()
                 self._gravity = self._dynamics.model.gravity.linear.copy()
-            self._joint_sub = self.create_subscription(
-                JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES))
+            self._joint_sub = self.create_subscription(  # CDR bytes: decoded inside the node's checks
+                JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES), raw=True)
         elif not wanted and self._joint_sub is not None:
             self.destroy_subscription(self._joint_sub)
             self._joint_sub, self._gravity_ft = None, None
@@ -356,15 +383,11 @@ class WrenchPublisherNode(Node):
             return
         now = time.monotonic()
         timeout = self._params.values["silence_timeout_s"]
-        # Datagrams waiting mean a busy reader, not a silent box.
+        # Datagrams waiting mean a busy reader, not a silent box (a pending ICMP error is none).
         silent = now - self._last_record_time > timeout and not self._datagram_waiting()
-        if silent != self._silent:
-            log = self.get_logger()
-            if silent:
-                log.warning(f"no record from {self._sensor_name()} for {timeout} s: "
-                            f"re-sending the start request every {timeout} s")
-            else:
-                log.info(f"records from {self._sensor_name()} again")
+        with self._lock:  # the reader may have taken records since: judge on its latest time
+            silent = silent and now - self._last_record_time > timeout
+            self._judge_link(silent, timeout)
         self._silent = silent
         if silent and now - self._last_start_time >= timeout:
             # A record may have come in since the check above: it is new, keep it. (In lockstep
@@ -375,14 +398,60 @@ class WrenchPublisherNode(Node):
         matched = self._pub.get_subscription_count()
         if matched < self._min_subscribers:
             return
-        self._holding = False
+        self._holding, self._link = False, _STARTING
         self.get_logger().info(f"{matched} subscribers matched on {WRENCH}: starting the stream")
         self._send_start()
         self._last_record_time = self._last_start_time  # silence counts from the start request
 
     def _datagram_waiting(self) -> bool:
-        readable, _, _ = select.select([self._client.fileno()], [], [], 0.0)
-        return bool(readable)
+        with self._lock:
+            return self._client.datagram_waiting()  # reads and counts a pending ICMP error
+
+    def _judge_link(self, silent: bool, timeout: float) -> None:
+        """Log and count a change of the link seen from the housekeeping timer (lock held)."""
+        name, log = self._sensor_name(), self.get_logger()
+        resend = f"re-sending the start request every {timeout} s"
+        if silent and self._link == _STREAMING:
+            self._link = _LOST
+            self.counters.streams_lost += 1
+            last = self._last_sample
+            self._loss = (last.rdt_sequence, last.ft_sequence, self._last_record_time)
+            log.warning(f"lost the stream from {name} (another client took it, or the box "
+                        f"stopped): {resend} (loss {self.counters.streams_lost})")
+            return
+        unreachable = self._client.unreachable
+        refused, self._unreachable_seen = unreachable > self._unreachable_seen, unreachable
+        if refused and self._link not in (_STREAMING, _NO_BOX):
+            self._link = _NO_BOX
+            log.warning(f"no box at {name} (ICMP destination unreachable): {resend}")
+        elif silent and self._link == _STARTING:
+            self._link = _SILENT
+            log.warning(f"no record from {name} for {timeout} s: {resend}")
+
+    def _records_again(self, first, now: float) -> None:
+        """Log the records that end a silence, a loss or a missing box, or begin the stream."""
+        message = f"records from {self._sensor_name()}"
+        if self._loss is not None:
+            rdt, ft, since = self._loss
+            message += f" again after {now - since:.3f} s: {self._after_loss(first, rdt, ft)}"
+        self._link, self._loss = _STREAMING, None
+        self.get_logger().info(message)
+
+    @staticmethod
+    def _after_loss(first, rdt: int, ft: int) -> str:
+        """What the first record after a loss says about it (module docstring)."""
+        ft_step = (first.ft_sequence - ft) % _U32
+        if ft_step >= _U32 // 2:
+            return (f"ft_sequence went back from {ft} to {first.ft_sequence}, "
+                    "so the box restarted")
+        if ft_step == 0:
+            return "ft_sequence unchanged: the box has not sampled since (a paused simulator)"
+        if first.rdt_sequence != 1 and 0 < (first.rdt_sequence - rdt) % _U32 < _U32 // 2:
+            return (f"the same stream went on (rdt_sequence {rdt} to {first.rdt_sequence}): "
+                    "its records were lost on the way")
+        return (f"a new stream (rdt_sequence {first.rdt_sequence}) from the re-sent start; "
+                f"ft_sequence +{ft_step}, so the box went on running: another client's start "
+                "or a stop had ended the stream")
 
     def _sensor_name(self) -> str:
         values = self._params.values
@@ -397,13 +466,14 @@ class WrenchPublisherNode(Node):
         withheld = node.fault_withheld + node.uncompensated_withheld + node.non_finite_withheld
         params = self._params.values
         values = {k: str(v) for k, v in counts.items()}
+        values.update(self.rejections.key_values())
         values.update(superseded=str(max(rdt.records - node.published - withheld, 0)),
                       silent=str(self._silent).lower(),
                       silent_for_s=f"{time.monotonic() - self._last_record_time:.3f}",
                       sensor=self._sensor_name(), device=self._client.device.value,
                       stamp_mode=params["stamp_mode"],
                       tool_compensation=str(params["tool_mass_kg"] > 0.0).lower(),
-                      last_error=self._last_error,
+                      last_error=self._last_error, link=self._link,
                       holding_for_subscribers=str(self._holding).lower())
         if sample is not None:
             status = sample.status
@@ -419,10 +489,17 @@ class WrenchPublisherNode(Node):
             matched = self._pub.get_subscription_count()
             return DiagnosticStatus.OK, (f"holding the stream: {matched} of {self._min_subscribers} "
                                          f"subscribers matched on {WRENCH}")
-        if self._silent:
+        resent = f"start re-sent ({values['start_requests']} sent, {values['start_failures']} failed)"
+        if self._link == _NO_BOX:
             return DiagnosticStatus.ERROR, (
-                f"box silent for {values['silent_for_s']} s: start re-sent "
-                f"({values['start_requests']} sent, {values['start_failures']} failed)")
+                f"no box at {values['sensor']}: {values['unreachable']} ICMP destination "
+                f"unreachable errors; {resent}")
+        if self._silent and self._link == _LOST:
+            return DiagnosticStatus.ERROR, (
+                f"box silent for {values['silent_for_s']} s, the stream lost (another client "
+                f"took it, or the box stopped; {values['streams_lost']} losses): {resent}")
+        if self._silent:
+            return DiagnosticStatus.ERROR, f"box silent for {values['silent_for_s']} s: {resent}"
         status = sample.status if sample is not None else None
         if status is not None and status.level is not StatusLevel.OK:
             withheld = "; records not published" if status.level is StatusLevel.ERROR else ""

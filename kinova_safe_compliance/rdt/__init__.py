@@ -1,14 +1,16 @@
 """ATI RDT over UDP: wire codec, status words, unit conversion, a simulated box and a client.
 
 No ROS import here: the MuJoCo driver hosts :class:`SimulatedNetFt`, the ``wrench_publisher``
-node wraps :class:`RdtClient`. Wire format and behaviour: ``ati_rdt_protocol.md``.
+node wraps :class:`RdtClient`. Wire format and behaviour: ``ati_rdt_protocol.md``. The fuzz
+campaigns of the tests and the chaos suite are in :mod:`kinova_safe_compliance.rdt.fuzz`.
 """
 
 from kinova_safe_compliance.rdt.client import ClientCounters, RdtClient, RdtSample
 from kinova_safe_compliance.rdt.codec import (
-    EXTENDED_FLAG, EXTENDED_REQUEST_SIZE, MAX_BUFFER_SIZE, RDT_HEADER, RDT_PORT, RECORD_SIZE,
-    REQUEST_SIZE, RdtCommand, RdtRecord, RdtRequest, decode_datagram, decode_record,
-    decode_request, encode_extended_request, encode_record, encode_records, encode_request)
+    DATAGRAM_FAULTS, EXTENDED_FLAG, EXTENDED_REQUEST_SIZE, MAX_BUFFER_SIZE, RDT_HEADER, RDT_PORT,
+    RECORD_SIZE, REQUEST_FAULTS, REQUEST_SIZE, RdtCommand, RdtRecord, RdtRequest, decode_datagram,
+    decode_record, decode_request, encode_extended_request, encode_record, encode_records,
+    encode_request)
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.sequence import SequenceTracker
 from kinova_safe_compliance.rdt.server import ServerCounters, SimulatedNetFt, StreamMode
@@ -21,6 +23,7 @@ from kinova_safe_compliance.rdt.units import (
     counts_to_wrench, is_saturated, netft_saturated, wrench_to_counts)
 
 __all__ = [
+    "DATAGRAM_FAULTS",
     "DEFAULT_COUNTS_PER_UNIT",
     "EXTENDED_FLAG",
     "EXTENDED_REQUEST_SIZE",
@@ -31,6 +34,7 @@ __all__ = [
     "RDT_HEADER",
     "RDT_PORT",
     "RECORD_SIZE",
+    "REQUEST_FAULTS",
     "REQUEST_SIZE",
     "AxiaStatus",
     "ClientCounters",

@@ -5,10 +5,17 @@ one per control cycle while the box streams faster is what causes multi-second l
 drivers) and returns the newest valid record as an SI wrench. Re-sending :meth:`RdtClient.start`
 when nothing arrives for ~100 ms (the start itself may be lost) is the caller's job: the client
 keeps no clock.
+
+Nothing read from the socket makes it raise: a datagram that is not 1-40 whole records is counted
+per cause and dropped, and an ICMP error (a start sent where nothing listens comes back as
+"port unreachable", which makes the connected socket readable and the next ``recv`` or ``send``
+fail with ``ECONNREFUSED``) is counted as ``unreachable``, so a caller can tell "no box at this
+address" from "a box that is silent".
 """
 
 from __future__ import annotations
 
+import errno
 import socket
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -16,11 +23,17 @@ from typing import NamedTuple
 import numpy as np
 
 from kinova_safe_compliance.rdt.codec import (
-    RDT_PORT, RdtCommand, RdtRecord, check_int, decode_datagram, encode_request)
+    DATAGRAM_FAULTS, RDT_PORT, RdtCommand, RdtRecord, check_int, decode_datagram, encode_request)
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.sequence import SequenceTracker
 from kinova_safe_compliance.rdt.status import DecodedStatus, Device, as_device, decode_status
 from kinova_safe_compliance.rdt.units import DEFAULT_COUNTS_PER_UNIT, counts_to_wrench
+
+
+# The errors an ICMP destination-unreachable report surfaces as on a connected UDP socket.
+_UNREACHABLE = frozenset({errno.ECONNREFUSED, errno.EHOSTUNREACH, errno.ENETUNREACH,
+                          errno.EHOSTDOWN})
+_MALFORMED = {cause: f"{cause}_datagrams" for cause in DATAGRAM_FAULTS}  # cause -> counter
 
 
 class RdtSample(NamedTuple):
@@ -48,11 +61,16 @@ class ClientCounters:
     lost: int  # gaps in rdt_sequence
     out_of_order: int  # duplicates and late records, dropped
     stream_restarts: int  # rdt_sequence jumped back to a new stream
-    malformed_datagrams: int  # not k × 36 bytes, dropped
+    malformed_datagrams: int  # not 1-40 whole records, dropped: the sum of the four below
+    empty_datagrams: int  # 0 bytes
+    short_datagrams: int  # 1-35 bytes, less than a record
+    partial_record_datagrams: int  # > 36 bytes, not a multiple of 36
+    oversized_datagrams: int  # more than 40 records (MAX_BUFFER_SIZE)
     non_finite: int  # records whose SI values were not finite, dropped
     ft_sequence_anomalies: int  # ft_sequence stalled or went back (kept, but suspicious)
     stale_discarded: int  # datagrams of an old stream thrown away by start()
-    socket_errors: int  # e.g. ICMP port unreachable: nobody listens at host:port
+    unreachable: int  # ICMP destination unreachable (ECONNREFUSED: nothing listens at host:port)
+    socket_errors: int  # other receive errors
 
 
 class RdtClient:
@@ -87,9 +105,10 @@ class RdtClient:
         self._tracker = SequenceTracker(reorder_window)
         self._peer = (host, check_int("port", port, 1, 65535))
         rcvbuf = check_int("receive_buffer_bytes", receive_buffer_bytes, 1, 2**31 - 1)
-        self._counts = dict.fromkeys(["datagrams", "records", "malformed_datagrams", "non_finite",
+        self._counts = dict.fromkeys(["datagrams", "records", "malformed_datagrams",
+                                      *_MALFORMED.values(), "non_finite",
                                       "ft_sequence_anomalies", "stale_discarded",
-                                      "socket_errors"], 0)
+                                      "unreachable", "socket_errors"], 0)
         self._last_ft: int | None = None
         self._streaming, self._start_request = False, (0, False)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -114,6 +133,11 @@ class RdtClient:
     def fileno(self) -> int:
         """The socket's descriptor, so a caller can ``select`` on the client."""
         return self._sock.fileno()
+
+    @property
+    def unreachable(self) -> int:
+        """ICMP destination-unreachable errors so far: :attr:`counters`' figure, cheaply."""
+        return self._counts["unreachable"]
 
     @property
     def counters(self) -> ClientCounters:
@@ -184,8 +208,9 @@ class RdtClient:
             self._counts["datagrams"] += 1
             try:
                 records = decode_datagram(data)
-            except RdtError:
+            except RdtError as error:
                 self._counts["malformed_datagrams"] += 1
+                self._counts[_MALFORMED[error.cause]] += 1
                 continue
             for record in records:
                 sample = self._accept(record)
@@ -209,15 +234,36 @@ class RdtClient:
         return RdtSample(wrench, record.rdt_sequence, record.ft_sequence,
                          decode_status(record.status, self.device))
 
+    def datagram_waiting(self) -> bool:
+        """Whether a datagram waits to be read, without reading it.
+
+        A pending ICMP error also makes the socket readable (``select`` says so), but it is not a
+        datagram: it is read here (which clears it) and counted as ``unreachable``, so a caller
+        judging silence by "nothing waiting" is not fooled by a box that is not there.
+        """
+        for _ in range(2):
+            try:
+                self._sock.recv(1, socket.MSG_PEEK)  # non-blocking; b"" for an empty datagram
+                return True
+            except BlockingIOError:
+                return False
+            except OSError as error:  # the pending error comes first; the queue is looked at next
+                self._count_error(error)
+        return False
+
     def _receive(self) -> bytes | None:
         for _ in range(2):
             try:
                 return self._sock.recv(65536)
             except BlockingIOError:
                 return None
-            except OSError:  # ICMP port unreachable after a send; reading it clears it
-                self._counts["socket_errors"] += 1
+            except OSError as error:  # ICMP unreachable after a send; reading it clears it
+                self._count_error(error)
         return None
+
+    def _count_error(self, error: OSError) -> None:
+        unreachable = error.errno in _UNREACHABLE
+        self._counts["unreachable" if unreachable else "socket_errors"] += 1
 
     def _send(self, command: RdtCommand, sample_count: int = 0) -> None:
         payload = encode_request(command, sample_count)
@@ -226,6 +272,8 @@ class RdtClient:
                 self._sock.send(payload)
                 return
             except OSError as exc:  # the first failure may be a stale ICMP error: retry once
+                if exc.errno in _UNREACHABLE:  # it was reported here rather than by a recv
+                    self._counts["unreachable"] += 1
                 if attempt:
                     host, port = self._peer
                     raise RdtError(f"cannot send {command.name} to {host}:{port}: {exc}") from None

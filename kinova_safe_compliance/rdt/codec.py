@@ -2,7 +2,9 @@
 
 Every multi-byte field is big-endian (network order) and packed, per ATI's Net F/T and Ethernet
 Axia manuals (``../shared/reference/ati_rdt_protocol.md`` §2-§3). Decoding is strict: a datagram
-of the wrong length, with the wrong header or an unknown command raises :class:`RdtError`.
+of the wrong length, with the wrong header or an unknown command raises :class:`RdtError`, whose
+``cause`` (one of :data:`REQUEST_FAULTS` or :data:`DATAGRAM_FAULTS`) names what was wrong, so the
+box and the client count what they drop per cause.
 """
 
 from __future__ import annotations
@@ -28,6 +30,23 @@ REQUEST_SIZE = _REQUEST.size  # 8
 EXTENDED_REQUEST_SIZE = _EXTENDED_REQUEST.size  # 14
 RECORD_SIZE = _RECORD.size  # 36
 
+# Why decode_request refuses a datagram (RdtError.cause), in the order it checks.
+REQUEST_FAULTS = (
+    "short",        # fewer than 8 bytes: no request fits
+    "oversized",    # more than 14 bytes: longer than any request
+    "header",       # first two bytes not 0x1234
+    "length",       # 8..14 bytes, but not the size its command calls for (8, or 14 if extended)
+    "command",      # right header and size, unknown command code
+    "destination",  # extended request to port 0
+)
+# Why decode_datagram refuses a datagram (RdtError.cause).
+DATAGRAM_FAULTS = (
+    "empty",           # 0 bytes
+    "short",           # 1..35 bytes: less than one record
+    "partial_record",  # more than 36 bytes, not a multiple of 36: a record cut short
+    "oversized",       # more than MAX_BUFFER_SIZE records: more than any box packs in one datagram
+)
+
 
 class RdtCommand(IntEnum):
     """RDT command codes (Net F/T manual Table 10.1, Axia manual Table 12.1)."""
@@ -46,7 +65,8 @@ def _command(code: int) -> RdtCommand:
         return RdtCommand(code)
     except ValueError:
         valid = ", ".join(f"0x{c.value:04x} ({c.name})" for c in RdtCommand)
-        raise RdtError(f"unknown RDT command 0x{code:04x}; expected one of {valid}") from None
+        raise RdtError(f"unknown RDT command 0x{code:04x}; expected one of {valid}",
+                       cause="command") from None
 
 
 def check_int(name: str, value: int, low: int, high: int) -> int:
@@ -117,26 +137,37 @@ def encode_extended_request(command: int, sample_count: int, ip: str, port: int)
 def decode_request(data: bytes) -> RdtRequest:
     """Parse an 8-byte request, or a 14-byte extended one (command high bit set).
 
+    Any ``sample_count`` is valid (0 = until stopped, up to 2^32 − 1 records).
+
     Raises:
-        RdtError: Wrong length, header other than 0x1234, or unknown command.
+        RdtError: Wrong length, header other than 0x1234, unknown command, or an extended
+            request to port 0; its ``cause`` is one of :data:`REQUEST_FAULTS`.
     """
     if len(data) < REQUEST_SIZE:
         raise RdtError(f"RDT request of {len(data)} bytes; expected {REQUEST_SIZE} "
-                       f"(or {EXTENDED_REQUEST_SIZE} for an extended request)")
+                       f"(or {EXTENDED_REQUEST_SIZE} for an extended request)", cause="short")
+    if len(data) > EXTENDED_REQUEST_SIZE:
+        raise RdtError(f"RDT request of {len(data)} bytes; no request is longer than "
+                       f"{EXTENDED_REQUEST_SIZE}", cause="oversized")
     header, code, count = _REQUEST.unpack_from(data)
     if header != RDT_HEADER:
-        raise RdtError(f"RDT request header 0x{header:04x}; expected 0x{RDT_HEADER:04x}")
+        raise RdtError(f"RDT request header 0x{header:04x}; expected 0x{RDT_HEADER:04x}",
+                       cause="header")
     extended = bool(code & EXTENDED_FLAG)
     expected = EXTENDED_REQUEST_SIZE if extended else REQUEST_SIZE
     if len(data) != expected:
         kind = "extended" if extended else "standard"
         raise RdtError(f"{kind} RDT request (command 0x{code:04x}) of {len(data)} bytes; "
-                       f"expected {expected}")
+                       f"expected {expected}", cause="length")
     command = _command(code & ~EXTENDED_FLAG)
     if not extended:
         return RdtRequest(command, count)
     _, _, _, packed_ip, port = _EXTENDED_REQUEST.unpack(data)
-    return RdtRequest(command, count, (socket.inet_ntoa(packed_ip), _check_port(port)))
+    try:
+        port = _check_port(port)
+    except RdtError as error:
+        raise RdtError(str(error), cause="destination") from None
+    return RdtRequest(command, count, (socket.inet_ntoa(packed_ip), port))
 
 
 @dataclass(frozen=True)
@@ -189,12 +220,21 @@ def decode_record(data: bytes) -> RdtRecord:
 
 
 def decode_datagram(data: bytes) -> list[RdtRecord]:
-    """Split a datagram of k×36 bytes (k ≥ 1) into its k records, oldest first.
+    """Split a datagram of k×36 bytes (1 ≤ k ≤ 40) into its k records, oldest first.
+
+    A box packs at most ``comrdtbsiz`` ≤ :data:`MAX_BUFFER_SIZE` records per datagram, so a
+    longer one is not from a box, and its records are not fed to the sequence tracking.
 
     Raises:
-        RdtError: The length is 0 or not a multiple of 36.
+        RdtError: The length is 0, not a multiple of 36, or more than 40 records; its ``cause``
+            is one of :data:`DATAGRAM_FAULTS`.
     """
-    if len(data) == 0 or len(data) % RECORD_SIZE:
-        raise RdtError(f"RDT datagram of {len(data)} bytes; expected a positive multiple of "
-                       f"{RECORD_SIZE} (k records)")
-    return [decode_record(data[i:i + RECORD_SIZE]) for i in range(0, len(data), RECORD_SIZE)]
+    size = len(data)
+    if size == 0 or size % RECORD_SIZE:
+        cause = "empty" if size == 0 else "short" if size < RECORD_SIZE else "partial_record"
+        raise RdtError(f"RDT datagram of {size} bytes; expected a positive multiple of "
+                       f"{RECORD_SIZE} (k records)", cause=cause)
+    if size > MAX_BUFFER_SIZE * RECORD_SIZE:
+        raise RdtError(f"RDT datagram of {size // RECORD_SIZE} records; a box sends at most "
+                       f"{MAX_BUFFER_SIZE} per datagram", cause="oversized")
+    return [decode_record(data[i:i + RECORD_SIZE]) for i in range(0, size, RECORD_SIZE)]

@@ -3,6 +3,10 @@
 Plain Python, no threads: the simulation step loop calls :meth:`SimulatedNetFt.poll` to serve
 pending requests and :meth:`SimulatedNetFt.publish` once per step with the true wrench, so one
 record leaves per step (RDT rate = step rate). Behaviour follows ``ati_rdt_protocol.md`` §8.1.
+
+No datagram makes :meth:`SimulatedNetFt.poll` raise: what does not decode as a request is
+counted per cause (:data:`~kinova_safe_compliance.rdt.codec.REQUEST_FAULTS`) and ignored, as the
+reference recommends for a box.
 """
 
 from __future__ import annotations
@@ -12,7 +16,8 @@ from dataclasses import dataclass
 from enum import Enum
 
 from kinova_safe_compliance.rdt.codec import (
-    MAX_BUFFER_SIZE, RDT_PORT, RdtCommand, RdtRecord, check_int, decode_request, encode_records)
+    MAX_BUFFER_SIZE, RDT_PORT, REQUEST_FAULTS, RdtCommand, RdtRecord, check_int, decode_request,
+    encode_records)
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.status import encode_status
 from kinova_safe_compliance.rdt.transducer import Transducer
@@ -26,6 +31,12 @@ _SUPPORTED = {  # the Net F/T manual lists 6 commands, the Axia manual 4 (0x0001
     "axia": {_C.STOP, _C.START_SINGLE_BLOCK_AXIA, _C.START_REALTIME, _C.START_BUFFERED,
              _C.SET_SOFTWARE_BIAS},
 }
+_MALFORMED = {  # RdtError.cause of decode_request -> ServerCounters field
+    "short": "short_requests", "oversized": "oversized_requests",
+    "header": "bad_header_requests", "length": "bad_length_requests",
+    "command": "unknown_command_requests", "destination": "bad_destination_requests",
+}
+assert set(_MALFORMED) == set(REQUEST_FAULTS)
 
 
 class StreamMode(Enum):
@@ -43,8 +54,16 @@ class ServerCounters:
     requests_served: int = 0  # well formed, supported, acted on
     records_sent: int = 0
     datagrams_sent: int = 0
-    malformed_requests: int = 0  # failed to decode: wrong length, header or command
+    malformed_requests: int = 0  # failed to decode: the sum of the six causes below
+    short_requests: int = 0  # fewer than 8 bytes
+    oversized_requests: int = 0  # more than 14 bytes
+    bad_header_requests: int = 0  # not 0x1234
+    bad_length_requests: int = 0  # 8-14 bytes, not the size of its command (8, or 14 extended)
+    unknown_command_requests: int = 0  # no such command code
+    bad_destination_requests: int = 0  # extended request to port 0
     ignored_requests: int = 0  # well formed, but not supported by this device
+    takeovers: int = 0  # a start from another address while streaming took the stream
+    takeovers_refused: int = 0  # the same, ignored because allow_takeover is False
     socket_errors: int = 0  # failed sends (UDP drops them) and receive errors
     clients_seen: int = 0  # distinct addresses that started a stream
 
@@ -58,16 +77,23 @@ class SimulatedNetFt:
     (0x0042) takes the current raw counts as the zero and the stream goes on. Replies leave from
     the bound socket to the address that sent the start.
 
+    A start from another address while a stream runs takes the stream, as on a real box ("the
+    Ethernet Axia responds to the new client"): the old client just sees silence. With
+    ``allow_takeover=False`` the box keeps its client and ignores (counts) such starts, to test
+    a graph without that contention; stop and bias are obeyed from anyone either way.
+
     Attributes:
         transducer: The sensing element (ranges, noise, offset, counts per unit, device).
         monitor_latched: Status bit 16. No monitor condition is modelled; set it to exercise a
             client. Command 0x0041 clears it.
+        allow_takeover: Whether a start from another address takes a running stream.
         counters: A :class:`ServerCounters`.
     """
 
     def __init__(self, address: str = "127.0.0.1", port: int = RDT_PORT, *,
                  transducer: Transducer | None = None, buffer_size: int = 1,
-                 ft_sequence_step: int = 7, ft_sequence_start: int = 0) -> None:
+                 ft_sequence_step: int = 7, ft_sequence_start: int = 0,
+                 allow_takeover: bool = True) -> None:
         """Bind the socket and reset the box.
 
         Args:
@@ -79,6 +105,8 @@ class SimulatedNetFt:
             ft_sequence_start: The internal counter before the first :meth:`publish` (u32). A
                 simulator that wants the record of its step k to carry ``k * ft_sequence_step``
                 starts at ``-ft_sequence_step mod 2**32``.
+            allow_takeover: Whether a start from another address takes a running stream (True,
+                what a real Net F/T does) or is ignored and counted in ``takeovers_refused``.
 
         Raises:
             RdtError: A parameter is out of range.
@@ -88,6 +116,9 @@ class SimulatedNetFt:
         self.transducer = Transducer() if transducer is None else transducer
         self._buffer_size = check_int("buffer_size", buffer_size, 1, MAX_BUFFER_SIZE)
         self._ft_step = check_int("ft_sequence_step", ft_sequence_step, 1, 2**32 - 1)
+        if not isinstance(allow_takeover, bool):
+            raise RdtError(f"allow_takeover = {allow_takeover!r} is invalid; expected a bool")
+        self.allow_takeover = allow_takeover
         self.monitor_latched = False
         self.counters = ServerCounters()
         self._clients: set[tuple[str, int]] = set()
@@ -145,8 +176,10 @@ class SimulatedNetFt:
             handled += 1
             try:
                 request = decode_request(data)
-            except RdtError:
+            except RdtError as error:
                 self.counters.malformed_requests += 1
+                field = _MALFORMED[error.cause]
+                setattr(self.counters, field, getattr(self.counters, field) + 1)
                 continue
             self._handle(request.command, request.sample_count, request.destination, sender)
         return handled
@@ -156,9 +189,15 @@ class SimulatedNetFt:
         if command not in _SUPPORTED[device] or (destination and device == "axia"):
             self.counters.ignored_requests += 1  # the extended format is Net F/T only
             return
+        target = destination or sender
+        if command in _START and self._mode is not StreamMode.IDLE and target != self._client:
+            if not self.allow_takeover:
+                self.counters.takeovers_refused += 1
+                return
+            self.counters.takeovers += 1
         self.counters.requests_served += 1
         if command in _START:
-            self._client = destination or sender  # the newest requester wins
+            self._client = target  # the newest requester wins
             self._clients.add(self._client)
             self.counters.clients_seen = len(self._clients)
             buffered = command is _C.START_BUFFERED

@@ -1,8 +1,9 @@
 """The wrench_publisher node in-process against a simulated (or a fake, hand-driven) RDT box.
 
 The test loop drives the box (``poll`` serves the node's requests, ``publish`` sends a record)
-and spins one executor holding the node and a probe node that subscribes to its outputs. Every
-wait is bounded; numbers, not just "something arrived", are asserted.
+and spins one executor holding the node and a probe node that subscribes to its outputs (and to
+``/rosout``, for what the node logged). Every wait is bounded; numbers, not just "something
+arrived", are asserted.
 """
 
 from __future__ import annotations
@@ -20,18 +21,21 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import Log
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.description import JOINT_NAMES
 from kinova_safe_compliance.dynamics import Gen3Dynamics
+from kinova_safe_compliance.experiments.processes import free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.nodes.wrench_publisher import WrenchPublisherNode, tool_gravity_wrench
 from kinova_safe_compliance.rdt import (
-    RdtCommand, RdtRecord, SimulatedNetFt, StatusLevel, StreamMode, Transducer, decode_request,
-    decode_status, encode_record, encode_request)
+    RdtClient, RdtCommand, RdtRecord, SimulatedNetFt, StatusLevel, StreamMode, Transducer,
+    decode_request, decode_status, encode_record, encode_request)
 
 ROOT = Path(__file__).resolve().parents[2]
 DEADLINE = 5.0  # [s] bound of every wait; loopback and an in-process graph need milliseconds
@@ -60,6 +64,10 @@ class Rig:
         self.probe = probe = rclpy.create_node("probe", context=context)
         self.wrenches: list[WrenchStamped] = []
         self.diagnostics: list[DiagnosticStatus] = []
+        self.logs: list[str] = []  # the node's log lines, from /rosout (its history included)
+        rosout = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        probe.create_subscription(Log, "/rosout", self._on_log, rosout)
         probe.create_subscription(WrenchStamped, "/ft_sensor/wrench", self.wrenches.append,
                                   qos_for("/ft_sensor/wrench"))
         probe.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
@@ -73,6 +81,14 @@ class Rig:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.diagnostics += [s for s in msg.status if s.name == "wrench_publisher"]
+
+    def _on_log(self, msg: Log) -> None:
+        if msg.name == "wrench_publisher":
+            self.logs.append(msg.msg)
+
+    def said(self, start: str) -> list[str]:
+        """The node's log lines that begin with ``start``."""
+        return [line for line in self.logs if line.startswith(start)]
 
     def spin_until(self, predicate, timeout=DEADLINE, every=None):
         """Serve the box, spin, and call ``every()`` each turn until ``predicate()`` holds."""
@@ -95,6 +111,9 @@ class Rig:
     def count(self, name: str) -> int:
         return int(self.node.report()[2][name])
 
+    def link(self) -> str:
+        return self.node.report()[2]["link"]
+
     def send(self, wrench) -> WrenchStamped:
         """One record from the simulated box; return the message it became."""
         n = len(self.wrenches)
@@ -106,6 +125,11 @@ class Rig:
         self.spin_until(lambda: self.box.mode is StreamMode.REALTIME)
         self.spin_until(lambda: self.wrenches, every=lambda: self.box.publish(wrench))
         self.quiet()
+
+    def run_for(self, duration, every=None) -> None:
+        """Serve the box and spin for ``duration`` s, calling ``every()`` each turn."""
+        end = time.monotonic() + duration
+        self.spin_until(lambda: time.monotonic() > end, timeout=duration + DEADLINE, every=every)
 
     def quiet(self, duration=0.05) -> None:
         """Spin a little so that messages in flight land before the next step."""
@@ -422,6 +446,128 @@ def test_reconnects_to_a_box_that_appears_later(make_rig):
         rig.box = box
         rig.connect()
         assert np.allclose(as_array(rig.send(W)), W, atol=QUANTUM)
+    finally:
+        box.close()
+
+
+def _slow_loop(rig, period=0.03):
+    """The node's socket on a shared loop that turns every ``period`` s (a busy ``--composed``
+    loop): ICMP errors then wait in the socket across housekeeping rounds."""
+    poll, due = rig.node.poll_on_loop(), [0.0]
+
+    def turn():
+        if time.monotonic() >= due[0]:
+            poll()
+            due[0] = time.monotonic() + period
+    return turn
+
+
+@pytest.mark.parametrize("reader", ["thread", "slow_loop"])
+def test_no_box_is_said_once_and_records_once_when_a_box_appears(make_rig, reader):
+    """Each start to a port nobody has bound comes back as ICMP port unreachable, which makes
+    the socket readable: the node used to take that for a waiting datagram and said "records
+    from ... again" after every re-sent start."""
+    port = free_udp_port()  # not an ephemeral port: a socket connecting meanwhile cannot get it
+    name = f"127.0.0.1:{port}"
+    rig = make_rig(port, silence_timeout_s=0.05)
+    turn = _slow_loop(rig) if reader == "slow_loop" else None
+    rig.spin_until(lambda: rig.count("unreachable") >= 8, every=turn)  # 8 starts refused
+    rig.spin_until(lambda: rig.said("no box at"), every=turn)
+    rig.quiet(0.1)
+    assert rig.said(f"no box at {name} (ICMP destination unreachable)") == rig.said("no box") and \
+        len(rig.said("no box")) == 1
+    assert rig.said("records from") == [] and rig.said("no record from") == []
+    level, message, values = rig.node.report()
+    assert level == DiagnosticStatus.ERROR and message.startswith(f"no box at {name}: ")
+    assert (values["link"], values["records"], values["datagrams"], values["socket_errors"]) == \
+        ("no_box", "0", "0", "0")
+    box = SimulatedNetFt("127.0.0.1", port)
+    try:
+        rig.box = box
+
+        def stream():
+            box.publish(W)
+            if turn is not None:
+                turn()
+        rig.spin_until(lambda: rig.count("published") >= 20, every=stream)
+        rig.run_for(0.1, every=stream)  # log lines in flight land; the stream goes on
+        assert rig.said("records from") == [f"records from {name}"]
+        assert len(rig.said("no box")) == 1 and rig.link() == "streaming"
+        assert rig.node.report()[0] == DiagnosticStatus.OK
+    finally:
+        box.close()
+
+
+def test_a_client_that_takes_the_stream_is_noticed_and_the_stream_taken_back(make_rig, make_box):
+    box = make_box()  # allow_takeover: the newest requester gets the records, as on a real box
+    name = f"127.0.0.1:{box.address[1]}"
+    rig = make_rig(box.address[1], box, silence_timeout_s=0.1)
+    rig.connect()
+    with RdtClient(*box.address) as other:
+        other.start()
+        rig.spin_until(lambda: box.client == other.address)
+        published = rig.count("published")
+        rig.spin_until(lambda: rig.count("streams_lost") == 1 and rig.link() == "streaming"
+                       and rig.count("published") > published + 5, every=lambda: box.publish(W))
+        taken = other.drain_all()
+    assert taken and taken[0].rdt_sequence == 1  # meanwhile the records went to the other client
+    assert box.client == rig.node._client.address and box.counters.takeovers == 2
+    rig.run_for(0.1, every=lambda: box.publish(W))  # log lines in flight land; the stream goes on
+    assert rig.said("lost the stream") == rig.said(
+        f"lost the stream from {name} (another client took it, or the box stopped)")
+    assert len(rig.said("lost the stream")) == 1 and rig.said("no box") == []
+    (again,) = rig.said(f"records from {name} again after ")
+    assert "a new stream (rdt_sequence 1) from the re-sent start; ft_sequence +" in again
+    assert "the box went on running: another client's start or a stop" in again
+    assert rig.count("streams_lost") == 1 and rig.count("lost") == 0
+
+
+def test_without_takeover_another_clients_start_changes_nothing(make_rig, make_box):
+    box = make_box(allow_takeover=False)
+    rig = make_rig(box.address[1], box, silence_timeout_s=0.1)
+    rig.connect()
+    with RdtClient(*box.address) as other:
+        other.start()
+        rig.spin_until(lambda: box.counters.takeovers_refused == 1)
+        published, sent = rig.count("published"), 0
+        end = time.monotonic() + 0.3  # three silence timeouts
+        while time.monotonic() < end:
+            box.publish(W)
+            sent += 1
+            rig.quiet(0.001)
+        rig.spin_until(lambda: rig.count("published") == published + sent)
+        assert other.drain_all() == []
+    assert rig.count("streams_lost") == 0 and rig.link() == "streaming"
+    assert rig.said("lost the stream") == [] and rig.count("lost") == 0
+
+
+def test_a_box_that_goes_away_and_reboots_is_told_apart(make_rig):
+    port = free_udp_port()
+    name = f"127.0.0.1:{port}"
+    box = SimulatedNetFt("127.0.0.1", port)
+    rig = make_rig(port, box, silence_timeout_s=0.05)
+    try:
+        rig.connect()
+        for _ in range(20):
+            rig.send(W)
+    finally:
+        box.close()  # powered off: silence, then each re-sent start is refused
+    rig.box = None
+    rig.spin_until(lambda: rig.link() == "no_box")
+    rig.quiet(0.1)
+    assert rig.said("lost the stream") == [
+        f"lost the stream from {name} (another client took it, or the box stopped): "
+        "re-sending the start request every 0.05 s (loss 1)"]
+    assert len(rig.said(f"no box at {name}")) == 1
+    box = SimulatedNetFt("127.0.0.1", port)  # back up: ft_sequence counts again from 0
+    try:
+        rig.box = box
+        rig.spin_until(lambda: box.mode is StreamMode.REALTIME)  # the re-sent start, served
+        rig.spin_until(lambda: rig.link() == "streaming", every=lambda: box.publish(W))
+        rig.run_for(0.1, every=lambda: box.publish(W))
+        (again,) = rig.said(f"records from {name} again after ")
+        assert "ft_sequence went back" in again and "so the box restarted" in again
+        assert rig.count("streams_lost") == 1 and len(rig.said("no box")) == 1
     finally:
         box.close()
 

@@ -1,6 +1,7 @@
 """Tests of the RDT client against a fake box: a plain UDP socket that sends crafted datagrams."""
 
 import select
+import time
 
 import numpy as np
 import pytest
@@ -183,18 +184,59 @@ def test_fuzzed_datagrams_never_come_out(client, send, drained):
     counters = client.counters
     assert (counters.records, counters.malformed_datagrams) == (valid, bad)
     assert (counters.lost, counters.out_of_order, counters.datagrams) == (0, 0, sent)
+    causes = (counters.empty_datagrams, counters.short_datagrams, counters.partial_record_datagrams,
+              counters.oversized_datagrams)
+    assert sum(causes) == bad and counters.oversized_datagrams == 0
 
 
-def test_nobody_listening_is_counted_not_raised(make_socket, make_client, until):
+def test_malformed_datagrams_are_counted_per_cause(client, send, drained):
+    send(b"", bytes(1), bytes(35), bytes(37), bytes(36 * 40 + 35), bytes(36 * 41), bytes(36 * 1800),
+         encode_records([record(1), record(2)]))
+    assert drained(8).rdt_sequence == 2
+    c = client.counters
+    assert (c.empty_datagrams, c.short_datagrams, c.partial_record_datagrams, c.oversized_datagrams) == (1, 2, 2, 2)
+    assert (c.malformed_datagrams, c.records, c.lost, c.out_of_order) == (7, 2, 0, 0)
+
+
+def _nobody_at(make_socket):
     closed = make_socket()
     address = closed.getsockname()
     closed.close()
-    client = make_client(address)
-    client.start()
-    until(lambda: client.drain() is None and client.counters.socket_errors >= 1)
-    client.start()  # the pending error is read and counted, the send goes out
+    return address
+
+
+def test_nobody_listening_is_counted_as_unreachable_not_raised(make_socket, make_client, until):
+    client = make_client(_nobody_at(make_socket))
+    client.start()  # comes back as ICMP port unreachable: the socket turns readable
+    until(lambda: select.select([client], [], [], 0)[0])
+    assert client.drain() is None and client.counters.unreachable == 1
+    assert not select.select([client], [], [], 0)[0]  # reading the error cleared it
+    for _ in range(3):
+        client.start()  # each start is refused in turn; none raises
+        until(lambda: select.select([client], [], [], 0)[0])
+        time.sleep(0.001)
+    client.start()  # the pending error is reported by the send: counted, and the send retried
     client.stop()
-    assert client.counters.records == 0
+    until(lambda: client.drain() is None and client.counters.unreachable >= 6)
+    c = client.counters
+    assert (c.records, c.datagrams, c.malformed_datagrams, c.socket_errors) == (0, 0, 0, 0)
+
+
+def test_a_pending_icmp_error_is_not_a_waiting_datagram(make_socket, make_client, until):
+    client = make_client(_nobody_at(make_socket))
+    client.start()
+    until(lambda: select.select([client], [], [], 0)[0])  # what select says: readable
+    assert client.datagram_waiting() is False and client.unreachable == 1
+    assert client.datagram_waiting() is False and client.unreachable == 1  # read once
+
+
+def test_datagram_waiting_peeks_without_reading(client, send, until):
+    assert client.datagram_waiting() is False
+    send(encode_record(record(1)))
+    until(client.datagram_waiting)
+    assert client.datagram_waiting() and client.counters.datagrams == 0
+    assert until(client.drain).rdt_sequence == 1
+    assert client.datagram_waiting() is False
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

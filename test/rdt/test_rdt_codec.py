@@ -5,8 +5,9 @@ import pytest
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.rdt import (
-    RdtCommand, RdtError, RdtRecord, RdtRequest, decode_datagram, decode_record, decode_request,
-    encode_extended_request, encode_record, encode_records, encode_request)
+    DATAGRAM_FAULTS, REQUEST_FAULTS, RdtCommand, RdtError, RdtRecord, RdtRequest, decode_datagram,
+    decode_record, decode_request, encode_extended_request, encode_record, encode_records,
+    encode_request)
 
 REQUEST_VECTORS = [  # ati_rdt_protocol.md §2.1
     (RdtCommand.START_REALTIME, 0, "12 34 00 02 00 00 00 00"),
@@ -102,6 +103,53 @@ def test_malformed_datagrams_raise(length, message):
     with pytest.raises(RdtError) as info:
         decode_datagram(bytes(length))
     assert str(info.value) == message
+
+
+@pytest.mark.parametrize(("data", "cause"), [
+    (b"", "short"),
+    (b"\x12\x34\x00\x02\x00\x00\x00", "short"),
+    (bytes.fromhex("12 34 00 02 00 00 00 00") + bytes(7), "oversized"),  # 15 bytes
+    (bytes(1400), "oversized"),
+    (bytes.fromhex("43 21 00 02 00 00 00 00"), "header"),
+    (bytes.fromhex("12 34 00 02 00 00 00 00 00"), "length"),
+    (bytes.fromhex("12 34 80 02 00 00 00 00"), "length"),
+    (bytes.fromhex("12 34 00 02 00 00 00 00") + bytes(6), "length"),  # 14 bytes, not extended
+    (bytes.fromhex("12 34 00 05 00 00 00 00"), "command"),
+    (bytes.fromhex("12 34 ff ff ff ff ff ff") + bytes(6), "command"),
+    (ATI_EXTENDED[:-2] + b"\x00\x00", "destination"),
+])
+def test_each_refused_request_names_its_cause(data, cause):
+    with pytest.raises(RdtError) as info:
+        decode_request(data)
+    assert info.value.cause == cause and cause in REQUEST_FAULTS
+
+
+def test_any_sample_count_is_valid():
+    for count in (0, 1, 2**31, 2**32 - 1):
+        data = encode_request(RdtCommand.START_BUFFERED, count)
+        assert decode_request(data) == RdtRequest(RdtCommand.START_BUFFERED, count)
+
+
+def test_an_oversized_request_says_so():
+    with pytest.raises(RdtError, match="^RDT request of 15 bytes; no request is longer than 14$"):
+        decode_request(bytes(15))
+
+
+@pytest.mark.parametrize(("length", "cause"), [
+    (0, "empty"), (1, "short"), (35, "short"), (37, "partial_record"), (40 * 36 + 1, "partial_record"),
+    (41 * 36, "oversized"), (1800 * 36, "oversized"),
+])
+def test_each_refused_datagram_names_its_cause(length, cause):
+    with pytest.raises(RdtError) as info:
+        decode_datagram(bytes(length))
+    assert info.value.cause == cause and cause in DATAGRAM_FAULTS
+
+
+def test_more_than_40_records_is_not_a_datagram_of_a_box():
+    records = encode_records([RdtRecord(i + 1, 7 * i, 0, (0,) * 6) for i in range(41)])
+    with pytest.raises(RdtError, match="^RDT datagram of 41 records; a box sends at most 40 per datagram$"):
+        decode_datagram(records)
+    assert len(decode_datagram(records[:40 * 36])) == 40
 
 
 def test_decode_record_needs_exactly_36_bytes():

@@ -153,6 +153,57 @@ def test_newest_requester_wins(server, make_socket, request_to, recv):
         first.recv(64)
     assert server.client == second.getsockname()
     assert server.counters.clients_seen == 2
+    assert (server.counters.takeovers, server.counters.takeovers_refused) == (1, 0)
+
+
+def test_a_restart_by_the_same_client_is_no_takeover(server, make_socket, request_to):
+    sock = make_socket()
+    for command in (RdtCommand.START_REALTIME, RdtCommand.START_BUFFERED, RdtCommand.START_REALTIME):
+        request_to(server, sock, command)
+    assert server.counters.takeovers == 0 and server.counters.requests_served == 3
+
+
+def test_without_takeover_the_box_keeps_its_client(make_server, make_socket, request_to, recv):
+    server = make_server(allow_takeover=False)
+    first, second = make_socket(), make_socket()
+    request_to(server, first, RdtCommand.START_REALTIME)
+    server.publish(W)
+    assert records(recv, first)[0].rdt_sequence == 1
+    for command in (RdtCommand.START_REALTIME, RdtCommand.START_BUFFERED):
+        request_to(server, second, command)  # ignored while the first one streams
+    server.publish(W)
+    assert records(recv, first)[0].rdt_sequence == 2  # the stream goes on, not restarted
+    with pytest.raises(BlockingIOError):
+        second.recv(64)
+    c = server.counters
+    assert (c.takeovers, c.takeovers_refused, c.requests_served, c.clients_seen) == (0, 2, 1, 1)
+    request_to(server, second, RdtCommand.STOP)  # a stop is obeyed from anyone, as on the box
+    assert server.mode is StreamMode.IDLE
+    request_to(server, second, RdtCommand.START_REALTIME)  # no stream runs: anyone may start one
+    server.publish(W)
+    assert records(recv, second)[0].rdt_sequence == 1 and server.client == second.getsockname()
+    assert server.counters.takeovers_refused == 2
+
+
+def test_without_takeover_a_finished_stream_is_free_for_another_client(make_server, make_socket,
+                                                                        request_to, recv):
+    server = make_server(allow_takeover=False)
+    first, second = make_socket(), make_socket()
+    request_to(server, first, RdtCommand.START_REALTIME, 1)
+    server.publish(W)
+    assert server.mode is StreamMode.IDLE  # sample_count reached
+    request_to(server, second, RdtCommand.START_REALTIME)
+    server.publish(W)
+    assert records(recv, second)[0].rdt_sequence == 1 and server.counters.takeovers_refused == 0
+
+
+def test_a_huge_sample_count_streams_and_counts_down(server, make_socket, request_to, recv):
+    sock = make_socket()
+    request_to(server, sock, RdtCommand.START_REALTIME, 2**32 - 1)
+    for i in range(1, 4):
+        server.publish(W)
+        assert records(recv, sock)[0].rdt_sequence == i
+    assert server.mode is StreamMode.REALTIME and server.counters.malformed_requests == 0
 
 
 def test_extended_request_streams_elsewhere(server, make_socket, serve_until, recv):
@@ -218,7 +269,11 @@ def test_fuzzed_requests_are_counted_and_ignored(server, make_socket, serve_unti
             sock.sendto(data, server.address)
         target = start + len(datagrams[start:start + 50])
         serve_until(server, lambda: server.counters.malformed_requests == target)
-    assert server.counters.malformed_requests == 300
+    c = server.counters
+    assert c.malformed_requests == 300
+    # one cause per kind: short, longer than any request (15-301 bytes), header, length, command
+    assert (c.short_requests, c.oversized_requests, c.bad_header_requests, c.bad_length_requests,
+            c.unknown_command_requests, c.bad_destination_requests) == (60, 60, 60, 60, 60, 0)
     assert server.mode is StreamMode.IDLE and server.counters.records_sent == 0
     sock.sendto(encode_request(RdtCommand.START_REALTIME), server.address)
     serve_until(server, lambda: server.mode is StreamMode.REALTIME)
@@ -245,6 +300,7 @@ def test_port_zero_binds_a_free_port_and_close_is_idempotent():
     ({"buffer_size": 0}, r"^buffer_size = 0 is invalid"),
     ({"ft_sequence_step": 0}, r"^ft_sequence_step = 0 is invalid"),
     ({"port": 70000}, r"^port = 70000 is invalid; expected an integer in 0\.\.65535$"),
+    ({"allow_takeover": "no"}, r"^allow_takeover = 'no' is invalid; expected a bool$"),
 ])
 def test_bad_parameters_are_rejected(kwargs, message):
     with pytest.raises(RdtError, match=message):
