@@ -137,15 +137,29 @@ class PositionLoopConfig:
 
 @dataclasses.dataclass(frozen=True)
 class KortexConfig:
-    """Actuator safeties (UG85 default error thresholds; upper bounds = UG85 hard limits)."""
+    """Actuator safeties (UG85 default error thresholds; upper bounds = UG85 hard limits).
+
+    ``watchdog_timeout`` is 20 ms, 20 missed periods of the 1 kHz low-level loop. Kinova does
+    not publish the actuators' command watchdog (kortex_torque_mode.md §8, UNVERIFIED): its docs
+    give the 1 kHz UDP cyclic rate ("low-level cyclic communication at 1kHz"), the Python
+    example's 3 ms Refresh timeout, and the session's connection_inactivity_timeout (2000 ms in
+    the examples), which "stops any movements initiated from this session" — a session-level
+    stop, far too long for a joint left under its last torque (2 s of it drifted joint 2 by
+    3.7 deg, issue #15). Franka's FCI, the common reference for 1 kHz torque control, stops
+    after 20 missed 1 ms commands in a row (communication_constraints_violation; Polymetis
+    troubleshooting). 20 ms also lets the single late steps of a Python graph through
+    (README: 98.6-99.5 % of the deadlines, late steps one at a time), while an arm under a held
+    gravity torque moves a few hundredths of a degree in that time.
+    """
 
     following_error_deg: float = _p(5.0, 0.1, 10.0, "deg", "FOLLOWING_ERROR threshold (UG85)")
     max_velocity_large_deg_s: float = _p(120.0, 1.0, 150.0, "deg/s", "MAXIMUM_VELOCITY, large")
     max_velocity_small_deg_s: float = _p(200.0, 1.0, 250.0, "deg/s", "MAXIMUM_VELOCITY, small")
     max_torque_large: float = _p(104.5, 1.0, 105.0, "N.m", "MAXIMUM_TORQUE reading, large (UG85)")
     max_torque_small: float = _p(51.3, 1.0, 52.0, "N.m", "MAXIMUM_TORQUE reading, small (UG85)")
-    watchdog_timeout: float = _p(2.0, 0.002, 60.0, "s", "silent stream in TORQUE -> "
-                                 "WATCHDOG_TRIGGERED (2 s = connection_inactivity_timeout, K-py)")
+    watchdog_timeout: float = _p(0.02, 0.002, 60.0, "s", "silent stream in TORQUE -> "
+                                 "WATCHDOG_TRIGGERED: 20 missed 1 kHz periods (Kortex gives no "
+                                 "actuator period; libfranka's 20 lost packets in a row)")
     switch_tolerance_deg: float = _p(0.5, 0.001, 5.0, "deg", "|commanded - measured| allowed "
                                      "when switching control mode (estimate, < 3 deg warning)")
 

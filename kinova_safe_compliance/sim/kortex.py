@@ -16,10 +16,25 @@ Behaviour (kortex_torque_mode.md; §n below):
   actuator is in TORQUE, the last torque keeps being applied and the command's position stays
   stale, so a joint that moves trips FOLLOWING_ERROR; if none does, WATCHDOG_TRIGGERED is raised
   on the TORQUE actuators in the state returned by the N-th consecutive step without a command,
-  N = round(watchdog_timeout / dt). Either way the actuators hold from the next step on.
-* A fault latches: the arm goes IN_FAULT, leaves low level, every actuator goes to POSITION and
-  holds the last commanded position (§6: "promptly go back to the initial position"). Recovery
-  is :meth:`clear_faults` (→ SERVOING_READY, holding), then :meth:`start_torque_mode` (§7).
+  N = round(watchdog_timeout / dt) (20 by default: see KortexConfig). Either way the actuators
+  stop from the next step on.
+* A fault latches: the arm goes IN_FAULT, leaves low level and every actuator goes to POSITION.
+  The fault stop holds where the arm is *at the fault*, not the last commanded position: the
+  hold target is the measured angle of the faulted state and the POSITION loop starts with the
+  torque that was being applied as its hold torque (bumpless), except on a joint that torque was
+  driving the way it moves faster than 1 deg/s (a runaway command: dropped); the hold torque
+  fades (30 ms) as the loop's stiffness takes the load over. The loop is a damper, −2ζω M q̇,
+  that brings the arm to rest, plus the stiffness that keeps it there: no
+  joint moves faster than it did at the fault, and nothing snaps back. A deliberate departure
+  from I#104 (§6: after a following error the actuator "will promptly go back to the initial
+  position"): the return to a stale position is the hazard this stop removes (a 2 s old target
+  was reached at 66-94 deg/s); Kortex's own wording for a joint fault is "robot stops" (I#144).
+  Recovery is :meth:`clear_faults` (→ SERVOING_READY, holding where it stopped), then
+  :meth:`start_torque_mode` (§7), whose first frame echoes the measured position and continues
+  the hold's torque. That frame is the driver's, not the controller's: the call succeeds whether
+  or not a controller streams, and with none (one restarted but not yet matched) the watchdog
+  stops the arm again 20 steps later — call it once the controller's commands arrive (refused,
+  WRONG_SERVOING_MODE, until then).
 
 The POSITION mode's loop is :class:`~kinova_safe_compliance.sim.position_loop.PositionLoop`.
 """
@@ -39,6 +54,16 @@ from kinova_safe_compliance.sim.position_loop import PositionLoop, wrap
 __all__ = ["KortexArm"]
 
 _ACCEPTED = Result(True, "accepted")
+# [rad/s] the fault stop keeps the applied torque of a joint slower than this whatever its sign
+# (a held joint drifts either way); faster, only a torque against the motion is kept.
+_STILL = math.radians(1.0)
+# [s] time constant of the hold torque's fade: the loop's stiffness takes the load over (gravity
+# sags the arm by < 0.1 deg, 20 Hz loop) 4x slower than the loop's own 8 ms, so the arm is at
+# rest on the loop alone ~0.15 s after the fault, and a torque that was not a lasting load (a
+# brace against a push that has ended) is gone as quickly.
+_HOLD_FADE_S = 0.03
+_HOLD_DECAY = math.exp(-DT / _HOLD_FADE_S)
+_HOLD_ZERO = 1e-3  # [N.m] below this on every joint the hold torque is over
 
 
 class KortexArm:
@@ -61,6 +86,9 @@ class KortexArm:
         self._tolerance = math.radians(config.switch_tolerance_deg)
         self._watchdog_steps = max(1, round(config.watchdog_timeout / DT))
         self.position_loop = PositionLoop(loop, spec.tau_max)
+        self._tau_max_motor = np.asarray(spec.tau_max, dtype=float)
+        # The fault stop's hold torque [N.m] on POSITION joints (0 until a fault sets it).
+        self.hold_torque, self._holding = np.zeros(7), False
         # |error|, |q̇|, |reading| thresholds side by side: one vectorised check per step.
         self._limits = np.vstack([np.full(7, self._fe), self._v_max, self._tau_max])
         self._check, self._over = np.zeros((3, 7)), np.zeros((3, 7), dtype=bool)
@@ -153,6 +181,9 @@ class KortexArm:
 
     def _set_modes(self, joints, mode) -> None:
         self.control_modes[joints] = mode
+        if mode == ControlMode.TORQUE and self._holding:  # the command replaces the hold
+            self.hold_torque[joints] = 0.0
+            self._holding = bool(self.hold_torque.any())
         self._modes_changed()
 
     def _modes_changed(self) -> None:
@@ -224,7 +255,12 @@ class KortexArm:
         if self._all_torque:
             return out
         self.position_loop.torque(self.commanded_position, self.measured_position, velocity,
-                                  mass_matrix, self._position_mask, out)
+                                  mass_matrix, self._position_mask, out,
+                                  self.hold_torque if self._holding else None)
+        if self._holding:  # fades out: the loop's stiffness takes the load over
+            self.hold_torque *= _HOLD_DECAY
+            if np.abs(self.hold_torque).max() < _HOLD_ZERO:
+                self.hold_torque[:], self._holding = 0.0, False
         self.applied_torque[:] = out  # the first frame of start_torque_mode continues it
         return out
 
@@ -245,9 +281,9 @@ class KortexArm:
         np.greater(check, self._limits, out=self._over)
         watchdog = self._silent >= self._watchdog_steps and not self._position_mask.all()
         if watchdog or np.count_nonzero(self._over):
-            self._slow_check(position, watchdog)
+            self._slow_check(position, feedback[1], watchdog)
 
-    def _slow_check(self, position: np.ndarray, watchdog: bool) -> None:
+    def _slow_check(self, position: np.ndarray, velocity: np.ndarray, watchdog: bool) -> None:
         # Rare path: the angle error taken the short way (continuous joints), then the bits.
         over = self._over
         over[0] = np.abs(wrap(position - self.commanded_position)) > self._fe
@@ -257,17 +293,29 @@ class KortexArm:
         if watchdog:
             bits |= np.where(self._torque_mask, Fault.WATCHDOG_TRIGGERED, 0)
         if bits.any():
-            self._fault(bits)
+            self._fault(bits, velocity)
 
-    def _fault(self, bits: np.ndarray) -> None:
+    def _fault(self, bits: np.ndarray, velocity: np.ndarray) -> None:
         self.fault_bank_a |= bits
         self._faults_changed()
         self._faults += 1
         self.arm_state, self.servoing_mode = ArmState.IN_FAULT, ServoingMode.SINGLE_LEVEL
-        self._set_modes(slice(None), ControlMode.POSITION)  # hold the last commanded position
+        self._brake(velocity)
         self._current = False
         self.last_error = "SAFETY_THRESHOLD_REACHED: " + ", ".join(
             f"joint_{j + 1} {Fault(int(b)).name}" for j, b in enumerate(bits) if b)
+
+    def _brake(self, velocity: np.ndarray) -> None:
+        """The fault stop: every actuator to POSITION, holding the measured angles of the
+        faulted state, the applied torque kept as hold torque unless it drove a moving joint."""
+        limit = self._tau_max_motor
+        applied = np.where(self._torque_mask, np.clip(self.commanded_torque, -limit, limit),
+                           self.applied_torque)
+        keep = (np.abs(velocity) < _STILL) | (applied * velocity <= 0.0)
+        self._set_modes(slice(None), ControlMode.POSITION)
+        self.commanded_position[:] = self.measured_position
+        np.copyto(self.hold_torque, np.where(keep, applied, 0.0))
+        self._holding = bool(self.hold_torque.any())
 
     @property
     def counters(self) -> KortexCounters:

@@ -105,3 +105,13 @@ class KortexStatus(NamedTuple):
     def faults(self) -> list[tuple[int, Fault]]:
         """(joint index 0..6, fault bits) of every faulted actuator."""
         return [(j, Fault(bits)) for j, bits in enumerate(self.fault_bank_a) if bits]
+
+    def fault_summary(self) -> str:
+        """The latched faults cause by cause, in plain names: ``"FOLLOWING_ERROR on joint_7;
+        WATCHDOG_TRIGGERED on joint_1, joint_2"`` ("" without a fault)."""
+        joints: dict[str, list[str]] = {}
+        for j, bits in self.faults():
+            for flag in Fault:
+                if bits & flag:
+                    joints.setdefault(flag.name, []).append(f"joint_{j + 1}")
+        return "; ".join(f"{cause} on {', '.join(names)}" for cause, names in joints.items())

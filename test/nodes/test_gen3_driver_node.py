@@ -484,8 +484,8 @@ def test_commands_stop_in_torque_mode_then_recover(make_rig, dyn, path):
     """The peer stops answering: the driver steps every lockstep_timeout_s without a command.
     Kortex (sim/kortex.py): the last torque is held and the echoed position goes stale; a joint
     that moves > 5 deg trips FOLLOWING_ERROR, else WATCHDOG_TRIGGERED is raised in the state of
-    the N-th silent step, N = watchdog_timeout / dt; the actuators then hold the last commanded
-    position."""
+    the N-th silent step, N = watchdog_timeout / dt; the actuators then hold where the arm was at
+    the fault (the fault stop), not the stale commanded position."""
     rig = make_rig(reality_gap=False, **{"kortex.watchdog_timeout": 0.1})
     start_torque(rig)
     rig.run(100, gravity(dyn))
@@ -519,10 +519,11 @@ def test_commands_stop_in_torque_mode_then_recover(make_rig, dyn, path):
     seen = [sim_step(v) for _, v in rig.status]
     assert any(k0 < step < fault_step for step in seen)  # silent, not yet in fault...
     assert any(step >= fault_step for step in seen)  # ...then in fault from fault_step on
-    # Position hold at the last commanded position, at rest, 0.3 s after the fault.
+    # Held where it was at the fault, at rest, 0.3 s after it.
+    q_fault = rig.states[fault_step][0]
     for k in range(fault_step + 300, rig.last + 1):
         q, v, _ = rig.states[k]
-        assert np.abs(wrap(q - q_cmd)).max() < math.radians(0.05), k
+        assert np.abs(wrap(q - q_fault)).max() < math.radians(0.05), k
         assert np.abs(v).max() < math.radians(0.5), k
 
     # Recovery: clear_faults, then start_torque_mode, and the arm is compliant again.
@@ -557,9 +558,10 @@ def test_following_error_fault(make_rig, dyn):
     assert sim_step(status) >= fault_step and status["_level"] == DiagnosticStatus.ERROR
     assert bits(status) == [0] * 6 + [0x1]
     assert status["faults"] == "joint_7:<Fault.FOLLOWING_ERROR: 1>"
-    # the arm goes back to the last commanded position (q0): "promptly back to the initial"
+    # the fault stop holds joint_7 where it was at the fault, not back at the stale command (q0)
     end = rig.run(400)
-    assert abs(wrap(rig.states[end][0][6] - q0[6])) < math.radians(0.05)
+    assert abs(wrap(rig.states[end][0][6] - rig.states[fault_step][0][6])) < math.radians(0.05)
+    assert abs(wrap(rig.states[end][0][6] - q0[6])) > FE
 
 
 def test_velocity_fault(make_rig, dyn):

@@ -87,7 +87,7 @@ def test_stop_torque_mode_needs_a_current_position_command(arm):
     assert status.arm_state == ArmState.SERVOING_READY
 
 
-def test_following_error_latches_and_puts_the_arm_in_position_hold(arm):
+def test_following_error_latches_and_holds_where_the_arm_is(arm):
     assert arm.start_torque_mode().ok
     fallen = HOME.copy()
     fallen[1] -= math.radians(5.01)
@@ -97,7 +97,7 @@ def test_following_error_latches_and_puts_the_arm_in_position_hold(arm):
     assert status.arm_state == ArmState.IN_FAULT
     assert status.servoing_mode == ServoingMode.SINGLE_LEVEL
     assert status.control_modes == (ControlMode.POSITION,) * 7
-    assert np.array_equal(arm.commanded_position, HOME)  # hold target: the last command
+    assert np.array_equal(arm.commanded_position, fallen)  # the fault stop: not back to HOME
     arm.update(np.vstack([HOME, ZERO, ZERO]))  # the error is gone, the fault stays
     assert arm.status().fault_bank_a[1] == Fault.FOLLOWING_ERROR
     assert arm.refresh(HOME, ZERO, 3).error == "WRONG_SERVOING_MODE"
@@ -163,6 +163,86 @@ def test_watchdog_trips_on_the_nth_silent_step_in_torque_mode(arm):
     assert status.counters.missed == 10
 
 
+def test_the_default_watchdog_trips_on_the_20th_silent_step():
+    arm = KortexArm(KortexConfig(), PositionLoopConfig(), load_spec(), HOME)
+    assert KortexConfig().watchdog_timeout == 0.02
+    assert arm.start_torque_mode().ok
+    for k in range(1, 21):
+        arm.miss()
+        arm.update(np.vstack([HOME, ZERO, ZERO]))
+        assert arm.status().in_fault == (k == 20), k
+
+
+def fault_with(arm, torque, velocity, measured=HOME):
+    """Torque mode with ``torque`` commanded, then a watchdog fault at ``measured``, ``velocity``."""
+    assert arm.start_torque_mode().ok
+    assert arm.refresh(HOME, np.asarray(torque, dtype=float), frame_id=2).ok
+    for _ in range(10):
+        arm.miss()
+        arm.update(np.vstack([measured, velocity, ZERO]))
+    assert arm.status().fault_bank_a == (Fault.WATCHDOG_TRIGGERED,) * 7
+
+
+def test_the_fault_stop_holds_the_measured_angles_with_the_applied_torque(arm):
+    """Bumpless: at the fault the loop's error is 0 and its hold torque is the torque that was
+    applied (clipped to the actuator limits), so the first torque is that minus the damper."""
+    drift = HOME + np.radians([0.0, 0.3, 0.0, -0.2, 0.0, 0.1, 0.0])
+    torque = np.array([0.5, 20.0, -1.0, 8.0, 0.2, 100.0, -0.1])  # joint_6: 9 N.m at most
+    fault_with(arm, torque, ZERO, drift)
+    assert np.array_equal(arm.commanded_position, drift)  # where the arm is, not HOME
+    np.testing.assert_array_equal(arm.hold_torque, np.clip(torque, -load_spec().tau_max,
+                                                           load_spec().tau_max))
+    mass = np.diag([0.4, 0.7, 0.3, 0.3, 0.03, 0.04, 0.016]) + 0.01
+    hold = arm.hold_torque.copy()
+    at_rest = arm.actuator_torque(ZERO, mass, np.zeros(7))
+    np.testing.assert_allclose(at_rest, hold, atol=1e-12)  # no step at rest
+    hold *= math.exp(-0.001 / 0.03)  # the hold torque fades, time constant 30 ms
+    np.testing.assert_allclose(arm.hold_torque, hold, rtol=1e-12)
+    velocity = np.radians([0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    moving = arm.actuator_torque(velocity, mass, np.zeros(7))
+    damper = mass @ (-2.0 * 2.0 * math.pi * 20.0 * velocity)  # −2ζω M q̇ (ζ = 1, 20 Hz)
+    np.testing.assert_allclose(moving, hold + damper, atol=1e-12)
+    for _ in range(1500):  # 1.5 s: the loop's stiffness has taken the load over
+        arm.actuator_torque(ZERO, mass, np.zeros(7))
+    assert not arm.hold_torque.any()
+
+
+def test_the_fault_stop_drops_a_torque_that_drives_a_moving_joint(arm):
+    """A joint faster than 1 deg/s keeps its torque only if it opposes the motion."""
+    velocity = np.radians([5.0, -5.0, 0.9, -0.9, 3.0, -3.0, 0.0])
+    torque = np.array([2.0, 2.0, 2.0, 2.0, -1.0, -1.0, 0.5])
+    fault_with(arm, torque, velocity)
+    # joint_1 driven along +5 deg/s: dropped; joint_2 braked: kept; joints 3-4 slower than
+    # 1 deg/s: kept either way; joint_5 braked: kept; joint_6 driven: dropped; joint_7 still.
+    np.testing.assert_array_equal(arm.hold_torque, [0.0, 2.0, 2.0, 2.0, -1.0, 0.0, 0.5])
+
+
+def test_the_hold_torque_stays_through_clear_faults_and_ends_in_torque_mode(arm):
+    fault_with(arm, [0.0, 20.0, 0.0, 8.0, 0.0, 1.0, 0.0], ZERO)
+    held = arm.hold_torque.copy()
+    assert arm.clear_faults().ok
+    assert arm.status().arm_state == ArmState.SERVOING_READY
+    assert arm.stop_torque_mode().ok  # already single level: still holding with it
+    np.testing.assert_array_equal(arm.hold_torque, held)
+    mass = np.eye(7)
+    arm.actuator_torque(ZERO, mass, np.zeros(7))  # the applied torque: the hold torque
+    assert arm.start_torque_mode().ok
+    np.testing.assert_array_equal(arm.commanded_torque, held)  # the first frame continues it
+    assert not arm.hold_torque.any() and not arm.needs_mass_matrix
+
+
+def test_position_loop_scales_the_damper_into_the_room_the_hold_torque_leaves():
+    from kinova_safe_compliance.sim.position_loop import PositionLoop
+
+    loop = PositionLoop(PositionLoopConfig(), load_spec().tau_max)
+    hold = np.array([30.0, -30.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    velocity = np.array([-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # the damper pushes joint_1 up
+    out = loop.torque(HOME, HOME, velocity, np.eye(7), np.ones(7, dtype=bool), np.zeros(7),
+                      hold)
+    assert out[0] == pytest.approx(39.0)  # 30 + s·251 with s = 9/251: at the limit, not over
+    assert out[1] == pytest.approx(-30.0)
+
+
 def test_no_watchdog_in_single_level(arm):
     for _ in range(50):
         arm.miss()
@@ -224,3 +304,12 @@ def test_position_hold_after_a_fast_fall_brakes_instead_of_speeding_up():
     assert not sim.kortex_status().in_fault
     assert peak < np.radians(150)
     assert np.max(np.abs(sim.state.velocity)) < np.radians(1)
+
+
+def test_fault_summary_names_causes_and_joints(arm):
+    assert arm.status().fault_summary() == ""
+    arm.fault_bank_a[:] = [0, Fault.FOLLOWING_ERROR | Fault.MAXIMUM_VELOCITY, 0, 0, 0, 0,
+                           Fault.FOLLOWING_ERROR]
+    arm._faults_changed()
+    assert arm.status().fault_summary() == (
+        "FOLLOWING_ERROR on joint_2, joint_7; MAXIMUM_VELOCITY on joint_2")

@@ -124,6 +124,8 @@ def test_position_hold_is_stiff(exact_sim):
 
 # ------------------------------------------------------------------------ faults
 def assert_latched_in_position_hold(sim, bits, hold_target):
+    """1.5 s after the fault: latched, POSITION, at rest at ``hold_target`` (the measured angles
+    of the faulted state: the fault stop), commands refused until clear_faults."""
     for _ in range(1500):
         state = sim.step()
     status = state.kortex
@@ -152,7 +154,9 @@ def test_following_error_when_the_commanded_position_is_stale(exact_sim):
     error = np.degrees(np.abs(state.position - stale))
     assert error.max() > 5.0 and 50 < k < 200
     assert state.kortex.fault_bank_a == (0, Fault.FOLLOWING_ERROR, 0, 0, 0, 0, 0)
-    assert_latched_in_position_hold(exact_sim, state.kortex.fault_bank_a, stale)  # goes back
+    np.testing.assert_array_equal(exact_sim.kortex.commanded_position, state.position)
+    # the arm stops where it fell to, > 5 deg from the stale command: it does not go back
+    assert_latched_in_position_hold(exact_sim, state.kortex.fault_bank_a, state.position)
 
 
 def test_maximum_velocity_under_a_large_torque(exact_sim, gravity_command):
@@ -165,8 +169,7 @@ def test_maximum_velocity_under_a_large_torque(exact_sim, gravity_command):
     bits = state.kortex.fault_bank_a
     assert bits[0] == Fault.MAXIMUM_VELOCITY and set(bits) <= {0, Fault.MAXIMUM_VELOCITY}
     assert abs(np.degrees(state.velocity[0])) > 120.0
-    hold = exact_sim.kortex.commanded_position.copy()  # the last command
-    assert_latched_in_position_hold(exact_sim, bits, hold)
+    assert_latched_in_position_hold(exact_sim, bits, state.position)  # stopped near there
 
 
 def test_maximum_torque_reading_under_a_big_wrench(exact_sim, dyn, gravity_command):
@@ -180,8 +183,7 @@ def test_maximum_torque_reading_under_a_big_wrench(exact_sim, dyn, gravity_comma
     state = exact_sim.step(gravity_command(state, brace))
     assert abs(state.torque[6]) > 51.3 and abs(np.degrees(state.velocity[6])) < 200.0
     assert state.kortex.fault_bank_a == (0, 0, 0, 0, 0, 0, Fault.MAXIMUM_TORQUE)
-    hold = exact_sim.kortex.commanded_position.copy()
-    assert_latched_in_position_hold(exact_sim, state.kortex.fault_bank_a, hold)
+    assert_latched_in_position_hold(exact_sim, state.kortex.fault_bank_a, state.position)
 
 
 def test_watchdog_holds_the_last_torque_then_trips_at_the_timeout(dyn, gravity_command):
