@@ -2,9 +2,12 @@
 
 The shapes a decoded JointState or WrenchStamped takes (named tuples with the message's field
 names, so code reading ``msg.header.stamp.sec`` or ``msg.wrench.force.x`` works on either), the
-CDR constants, and the direct reader of a WrenchStamped. Who falls back to what when the direct
-path does not apply differs: the bag tools to rosbags (:mod:`kinova_safe_compliance.bags.cdr`),
-the nodes to rclpy (:mod:`kinova_safe_compliance.nodes.common.wrench`).
+CDR constants, and the direct readers of plain little-endian CDR: a WrenchStamped, and any
+JointState checked field by field (bad bytes raise :class:`CdrError`; rclpy's deserialiser would
+also print a line on stderr for some of them, which a flood of bad messages would turn into a
+flood of lines). Who falls back to what for another encapsulation differs: the bag tools to
+rosbags (:mod:`kinova_safe_compliance.bags.cdr`), the nodes to rclpy
+(:mod:`kinova_safe_compliance.nodes.common.inputs`).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CDR_LE", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32", "Vector3",
-           "Wrench", "cdr_string", "read_wrench"]
+from kinova_safe_compliance.errors import KinovaSafeComplianceError
+
+__all__ = ["CDR_LE", "CdrError", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32", "Vector3",
+           "Wrench", "cdr_string", "read_joint_state", "read_wrench"]
 
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
 U32 = struct.Struct("<I")
@@ -69,6 +74,72 @@ def cdr_string(text: str) -> bytes:
     """A CDR string (at a 4-aligned offset): its length with the NUL, its bytes, the NUL."""
     data = text.encode("utf-8") + b"\0"
     return U32.pack(len(data)) + data
+
+
+class CdrError(KinovaSafeComplianceError):
+    """Little-endian CDR bytes that are not the message they are read as."""
+
+    cause = "undecodable"
+
+
+def _string(raw: bytes, pos: int) -> tuple[str, int]:
+    """A CDR string at ``pos`` (raw offset; 4-aligned in the body as in the raw bytes)."""
+    pos += -pos % 4
+    if pos + 4 > len(raw):
+        raise CdrError(f"a string length at byte {pos} is past the end ({len(raw)} bytes)")
+    (length,) = U32.unpack_from(raw, pos)
+    end = pos + 4 + length
+    if length == 0 or end > len(raw) or raw[end - 1] != 0:
+        raise CdrError(f"a string of {length} bytes at byte {pos} does not fit or lacks its NUL")
+    try:
+        return raw[pos + 4:end - 1].decode("utf-8"), end
+    except UnicodeDecodeError:
+        raise CdrError(f"the string at byte {pos} is not UTF-8") from None
+
+
+def _doubles(raw: bytes, pos: int) -> tuple[np.ndarray, int]:
+    pos += -pos % 4
+    if pos + 4 > len(raw):
+        raise CdrError(f"a sequence length at byte {pos} is past the end ({len(raw)} bytes)")
+    (count,) = U32.unpack_from(raw, pos)
+    pos += 4
+    if count == 0:
+        return np.zeros(0), pos
+    pos += -(pos - 4) % 8  # doubles 8-aligned in the body
+    if pos + 8 * count > len(raw):
+        raise CdrError(f"{count} doubles at byte {pos} do not fit in {len(raw)} bytes")
+    return np.frombuffer(raw, "<f8", count, pos), pos + 8 * count
+
+
+def read_joint_state(raw: bytes) -> DecodedJointState | None:
+    """Any JointState (any names, any array lengths) from plain little-endian CDR bytes, checked
+    field by field; None for another encapsulation (the caller's full deserialiser decides).
+
+    Raises:
+        CdrError: little-endian bytes that are no JointState (a length past the end, a string
+            without its NUL or not UTF-8).
+    """
+    if len(raw) < 4 or raw[:2] != CDR_LE[:2]:
+        return None
+    if len(raw) < 16:
+        raise CdrError(f"{len(raw)} bytes are too few for a JointState")
+    frame_id, pos = _string(raw, 12)
+    pos += -pos % 4
+    if pos + 4 > len(raw):
+        raise CdrError("the name count is past the end")
+    (count,) = U32.unpack_from(raw, pos)
+    pos += 4
+    if count > (len(raw) - pos) // 5:  # each name takes at least a length and a NUL
+        raise CdrError(f"{count} names do not fit in {len(raw)} bytes")
+    names = []
+    for _ in range(count):
+        name, pos = _string(raw, pos)
+        names.append(name)
+    arrays = []
+    for _ in range(3):
+        values, pos = _doubles(raw, pos)
+        arrays.append(values)
+    return DecodedJointState(Header(Stamp(*STAMP.unpack_from(raw, 4)), frame_id), names, *arrays)
 
 
 def read_wrench(raw: bytes) -> DecodedWrench | None:

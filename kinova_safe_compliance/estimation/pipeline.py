@@ -37,6 +37,7 @@ from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.estimation.estimator import EstimatorOutput, ExternalTorqueEstimator
 from kinova_safe_compliance.estimation.sensor_torque import equivalent_wrench
 from kinova_safe_compliance.estimation.validation import EstimationError
+from kinova_safe_compliance.rejections import RejectionCounts
 
 __all__ = ["Counters", "EstimatorPipeline", "MATCH_TOLERANCE_NS", "MAX_PENDING", "Processed", "Sample",
            "WRENCH_BUFFER", "WrenchError", "check_wrench"]
@@ -64,10 +65,10 @@ def check_wrench(frame_id: str, values, frame: str) -> np.ndarray:
         WrenchError: if ``frame_id`` is not ``frame`` or a value is non-finite.
     """
     if frame_id != frame:
-        raise WrenchError(f"wrench frame_id must be {frame!r}, got {frame_id!r}")
+        raise WrenchError(f"wrench frame_id must be {frame!r}, got {frame_id!r}", cause="frame")
     wrench = np.array(values, dtype=float)
     if not np.all(np.isfinite(wrench)):
-        raise WrenchError(f"wrench has a non-finite value: {wrench.tolist()}")
+        raise WrenchError(f"wrench has a non-finite value: {wrench.tolist()}", cause="non_finite")
     return wrench
 
 
@@ -157,6 +158,7 @@ class EstimatorPipeline:
         self._log = log or (lambda kind, text: None)
         self._on_applied = on_applied or (lambda changes: None)
         self.counters = Counters()
+        self.rejections = RejectionCounts()
         self._wrenches: collections.OrderedDict[int, np.ndarray] = collections.OrderedDict()
         self._newest: tuple[int, np.ndarray] | None = None  # (stamp_ns, wrench) last received
         self._pending: collections.deque[Sample] = collections.deque()
@@ -172,9 +174,11 @@ class EstimatorPipeline:
         """Joint states held for their wrench."""
         return len(self._pending)
 
-    def reject_joint_state(self, reason: str) -> None:
-        """Count (and log) a joint state the caller found malformed."""
+    def reject_joint_state(self, reason, cause: str | None = None) -> None:
+        """Count (per cause, :attr:`rejections`) and log a joint state the caller found malformed;
+        ``reason`` is the error (its ``cause`` is counted) or a text."""
         self.counters.joint_states_rejected += 1
+        self.rejections.count("joint_states", cause or getattr(reason, "cause", "invalid"))
         self._log("joint_state_rejected",
                   f"rejected joint state ({self.counters.joint_states_rejected} so far): {reason}")
 
@@ -186,7 +190,7 @@ class EstimatorPipeline:
         """
         last = self._last_received_ns
         if last is not None and 0 <= last - stamp_ns <= self.applied["joint_state_timeout_s"] * NS:
-            self.reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)")
+            self.reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)", "stamp")
             return False
         self._last_received_ns = stamp_ns
         if self._first_ns is None:
@@ -197,9 +201,10 @@ class EstimatorPipeline:
         self.drain(now)
         return True
 
-    def reject_wrench(self, reason: str) -> None:
-        """Count (and log) a wrench that failed :func:`check_wrench`."""
+    def reject_wrench(self, reason) -> None:
+        """Count (per cause) and log a wrench that did not decode or failed :func:`check_wrench`."""
         self.counters.wrenches_rejected += 1
+        self.rejections.count("wrench", getattr(reason, "cause", "invalid"))
         self._log("wrench_rejected", f"rejected wrench ({self.counters.wrenches_rejected} so far): {reason}")
 
     def add_wrench(self, stamp_ns: int, wrench: np.ndarray, now: float) -> None:

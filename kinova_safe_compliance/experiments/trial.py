@@ -13,7 +13,10 @@ A :class:`Trial` is data (scenario actions, parameter overrides, topics to recor
    is published before the recorder listens;
    the scenario's last action is ``end``: the driver exits 0 and bringup with it;
 4. wait for bringup (bounded by ``timeout_s``), then stop the recorder with SIGINT so that it
-   closes the bag; return the bag's path.
+   closes the bag;
+5. check from the recorded ``/diagnostics`` (always recorded) that no wall-clock timeout fired
+   in any node (:mod:`~kinova_safe_compliance.experiments.exactness`): such a trial is not what
+   its scenario says, so it fails (and is retried) instead of being scored; return the bag's path.
 
 Whatever happens, both processes are stopped before :meth:`run` returns or raises.
 """
@@ -29,6 +32,7 @@ from pathlib import Path
 import yaml
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
+from kinova_safe_compliance.experiments.exactness import lockstep_problems
 from kinova_safe_compliance.experiments.processes import ManagedProcess, RosEnvironment, free_udp_port
 
 __all__ = ["Trial", "TrialError", "TrialResult", "TrialRunner", "format_parameter"]
@@ -110,13 +114,17 @@ class TrialRunner:
         recorder_timeout_s: wait for the recorder to start and to close its bag [s].
         retries: extra attempts for a failed trial (each with new ports).
         python: interpreter of the child processes (default: this one).
+        require_exact: fail a trial whose graph hit a wall-clock timeout (step 5); False leaves
+            the check to the caller (:func:`~kinova_safe_compliance.experiments.exactness.lockstep_problems`).
     """
 
     def __init__(self, ros: RosEnvironment, timeout_s: float = 300.0, ready_timeout_s: float = 60.0,
-                 recorder_timeout_s: float = 30.0, retries: int = 1, python: str | None = None):
+                 recorder_timeout_s: float = 30.0, retries: int = 1, python: str | None = None,
+                 require_exact: bool = True):
         self.ros, self.timeout_s, self.ready_timeout_s = ros, timeout_s, ready_timeout_s
         self.recorder_timeout_s, self.retries = recorder_timeout_s, retries
         self.python = python or sys.executable
+        self.require_exact = require_exact
 
     def run(self, trial: Trial, directory: Path) -> TrialResult:
         """Run ``trial`` into ``directory`` (attempt k in ``directory/attempt_k`` after a failure).
@@ -157,6 +165,9 @@ class TrialRunner:
             if code != 0 or not bag.is_dir():
                 raise TrialError(f"bag_record exited with code {code}, bag {'present' if bag.is_dir() else 'missing'}:\n"
                                  f"{recorder.log_tail()}")
+            problems = lockstep_problems(bag) if self.require_exact else []
+            if problems:
+                raise TrialError("lockstep not exact (a wall-clock timeout decided): " + "; ".join(problems))
             return bag
         finally:
             for proc in (graph, recorder):
@@ -180,8 +191,8 @@ class TrialRunner:
         return merged
 
     def _recorder_args(self, trial: Trial, bag: Path) -> list[str]:
-        return [self.python, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(bag),
-                "--topics", *trial.topics]
+        topics = [*trial.topics, *(() if "/diagnostics" in trial.topics else ("/diagnostics",))]
+        return [self.python, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(bag), "--topics", *topics]
 
     def _bringup_args(self, parameters: dict) -> list[str]:
         args = [self.python, "-m", "kinova_safe_compliance.tools.bringup", "--mode", "lockstep",

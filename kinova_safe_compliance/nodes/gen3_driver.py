@@ -36,12 +36,14 @@ simulation core (see kinova_safe_compliance.sim.kortex).
 from __future__ import annotations
 
 import collections
+import hashlib
 import math
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -50,11 +52,13 @@ from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, JointStateIO, qos_for, run_node
+from kinova_safe_compliance.nodes.common.inputs import checked_subscription
 from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
 from kinova_safe_compliance.nodes.common.wrench import WrenchIO
 from kinova_safe_compliance.nodes.driver_messages import kortex_status_message, stamp_from_ns
 from kinova_safe_compliance.rdt import SimulatedNetFt, Transducer
+from kinova_safe_compliance.rejections import RejectionCounts
 from kinova_safe_compliance.sim import Gen3Simulation, JointCommand, SimConfig, parameter_specs
 from kinova_safe_compliance.sim.schedule import ScenarioSchedule
 
@@ -98,12 +102,16 @@ class Gen3DriverNode(Node):
         self._unanswered = collections.OrderedDict()  # stamp [ns] -> (row, published [ns])
         self.io = JointStateIO()
         self.box = self._make_box(values, self.sim.effective_config) if values["ft_box.enabled"] else None
+        self.rejections = RejectionCounts()
         self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0}
+        self._faults_logged = 0  # Kortex's fault count when the last latched fault was logged
         self._newest: JointCommand | None = None
         self._awaiting_ns: int | None = None  # stamp of the published state awaiting its command
         self._waiting_since = time.monotonic()
         self._started = not self.lockstep
         self._answered = False
+        self._started_at = math.inf  # monotonic time state 0 was first published (lockstep)
+        self.exit_code = 0
         self._created = time.monotonic()
         self._ready_since: float | None = None  # the start gate has held since then
         self._make_interfaces(values)
@@ -120,7 +128,8 @@ class Gen3DriverNode(Node):
                                 rng=np.random.default_rng(seed))
         try:
             return SimulatedNetFt(values["ft_box.address"], values["ft_box.port"], transducer=transducer,
-                                  ft_sequence_step=_FT_STEP, ft_sequence_start=(-_FT_STEP) % 2**32)
+                                  ft_sequence_step=_FT_STEP, ft_sequence_start=(-_FT_STEP) % 2**32,
+                                  allow_takeover=values["ft_box.allow_takeover"])
         except OSError as error:
             raise ValueError(f"cannot bind the simulated F/T box to {values['ft_box.address']}:"
                              f"{values['ft_box.port']}: {error}") from error
@@ -141,9 +150,11 @@ class Gen3DriverNode(Node):
         self.hot_subscriptions = [sub(JointState, "/gen3/joint_command", self._on_command,
                                       qos_for("/gen3/joint_command"), callback_group=hot_group(self.spin_mode),
                                       raw=True)]
-        sub(Float64, "/sim/payload", self._on_payload, qos_for("/sim/payload"))
-        sub(Float64MultiArray, "/sim/drop_weight", self._on_drop_weight, qos_for("/sim/drop_weight"))
-        sub(WrenchStamped, "/sim/apply_wrench", self._on_apply_wrench, qos_for("/sim/apply_wrench"))
+        for msg_type, topic, callback in ((Float64, "/sim/payload", self._on_payload),
+                                          (Float64MultiArray, "/sim/drop_weight", self._on_drop_weight),
+                                          (WrenchStamped, "/sim/apply_wrench", self._on_apply_wrench)):
+            checked_subscription(self, msg_type, topic, callback, qos_for(topic),
+                                 lambda error, topic=topic: self._reject(topic, error))
         for name, call in (("start_torque_mode", self.sim.start_torque_mode),
                            ("stop_torque_mode", self.sim.stop_torque_mode),
                            ("clear_faults", self.sim.clear_faults)):
@@ -199,12 +210,15 @@ class Gen3DriverNode(Node):
             settled = (self._ready_since is not None
                        and now - self._ready_since >= self.params.values["lockstep_start_settle_s"])
             if settled or now - self._created > _START_GATE_S:
-                self._started = True
+                self._started, self._started_at = True, now
                 self._apply_due()
                 self._publish(self.sim.state)
             return
         waited = now - self._waiting_since
         if not self._answered:
+            if now - self._started_at > self.params.values["lockstep_start_timeout_s"]:
+                self._give_up_start()
+                return
             if waited > _REPUBLISH_S:  # late joiners (best-effort QoS) still get state 0
                 if self.box is not None:  # and its F/T record: a reader that matched late lost it
                     self.box.poll()
@@ -215,6 +229,16 @@ class Gen3DriverNode(Node):
             self.counters["missed_ticks"] += 1
             self._step(None)
 
+    def _give_up_start(self) -> None:
+        """State 0 never answered: say so and end (exit code 2) rather than republish for ever."""
+        self.exit_code = 2
+        self.get_logger().error(
+            f"lockstep: no command answered state 0 within {self.params.values['lockstep_start_timeout_s']:g} s "
+            f"({self._pub_state.get_subscription_count()} subscribers on /gen3/joint_states); is the "
+            "qp_controller running, on this ROS_DOMAIN_ID, with clock_mode lockstep? Stopping.")
+        self.publish_final_report()
+        self.context.try_shutdown()
+
     def _graph_ready(self) -> bool:
         values = self.params.values
         streaming = self.box is None or not values["lockstep_wait_for_ft_client"] or self.box.client is not None
@@ -224,12 +248,21 @@ class Gen3DriverNode(Node):
     def _step(self, command: JointCommand | None) -> None:
         self.params.take_changes()  # only lockstep_timeout_s is dynamic; read from values
         state = self.sim.step(command)
+        if state.kortex.counters.faults != self._faults_logged:
+            self._log_fault(state)
         if self._apply_due():
             state = self.sim.state  # refreshed by the scenario change
         if not self.context.ok():  # the scenario ended
             return
         self.counters["steps"] += 1
         self._publish(state)
+
+    def _log_fault(self, state) -> None:
+        """One line when a fault latches: which joints, which cause, and how to recover."""
+        self._faults_logged = state.kortex.counters.faults
+        self.get_logger().error(
+            f"fault at t = {state.time:.3f} s: {state.kortex.fault_summary()}; the arm stops where it is "
+            "(IN_FAULT, position hold): call ~/clear_faults, then ~/start_torque_mode")
 
     def _publish(self, state) -> None:
         stamp = stamp_from_ns(state.step * _STEP_NS) if self.lockstep else self.get_clock().now().to_msg()
@@ -260,13 +293,12 @@ class Gen3DriverNode(Node):
 
     # --------------------------------------------------------------------- callbacks
     def _on_command(self, msg: JointState | bytes) -> None:
-        if isinstance(msg, bytes):  # the hot subscription delivers CDR bytes
-            msg = self.io.decode(msg)
         try:
+            if isinstance(msg, bytes):  # the hot subscription delivers CDR bytes
+                msg = self.io.decode(msg)
             position, torque = self.io.read(msg, ("position", "effort"))
         except JointStateError as error:
-            self.counters["malformed"] += 1
-            self.get_logger().warning(f"command rejected: {error}", throttle_duration_sec=1.0)
+            self._reject("/gen3/joint_command", error)
             return
         command = JointCommand(torque=torque, position=position, frame_id=self.counters["steps"] % 65536)
         stamp_ns = _ns(msg.header.stamp)
@@ -294,11 +326,20 @@ class Gen3DriverNode(Node):
         actions = self.schedule.due(self.sim.time, self.sim.dt)
         for action in actions:
             if action.action == "end":  # the scenario is over: stop the node, exit code 0
-                self.get_logger().info(f"scenario ended at t = {self.sim.time:.3f} s")
+                self.get_logger().info(f"scenario ended at t = {self.sim.time:.3f} s, "
+                                       f"state digest {self._state_digest()}")
+                self.publish_final_report()
                 self.context.try_shutdown()
                 return False
             self._scenario(lambda: self._checked(action.apply(self.sim)), f"scheduled {action.action} {action.args}")
         return bool(actions)
+
+    def _state_digest(self) -> str:
+        """A short hash of the simulated state's bytes (time, q, q̇ of every body): two lockstep
+        runs of one scenario agree bit for bit exactly when their digests do."""
+        data = self.sim.data
+        return hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
+                                       for a in (data.time, data.qpos, data.qvel))).hexdigest()[:16]
 
     @staticmethod
     def _checked(result):
@@ -306,27 +347,41 @@ class Gen3DriverNode(Node):
             raise ValueError(result.message)
         return result
 
+    def _reject(self, topic: str, error) -> None:
+        """Counts (per topic and cause) and logs, at most once a second, a rejected message."""
+        self.counters["malformed"] += topic == "/gen3/joint_command"
+        line = self.rejections.reject(topic, error, time.monotonic())
+        if line is not None:
+            self.get_logger().warning(line)
+
     def _on_payload(self, msg: Float64) -> None:
-        self._scenario(lambda: self.sim.attach_payload(msg.data), f"payload {msg.data} kg")
+        self._scenario(lambda: self.sim.attach_payload(msg.data), f"payload {msg.data} kg", "/sim/payload")
 
     def _on_drop_weight(self, msg: Float64MultiArray) -> None:
         if len(msg.data) != 2:
-            self.get_logger().warning(f"/sim/drop_weight needs [mass kg, height m], got {list(msg.data)}")
+            self._reject("/sim/drop_weight", KinovaSafeComplianceError(
+                f"needs [mass kg, height m], got {list(msg.data)}", cause="length"))
             return
         mass, height = msg.data
-        self._scenario(lambda: self.sim.drop_weight(mass, height), f"drop {mass} kg from {height} m")
+        self._scenario(lambda: self.sim.drop_weight(mass, height), f"drop {mass} kg from {height} m",
+                       "/sim/drop_weight")
 
     def _on_apply_wrench(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque
         duration = _ns(msg.header.stamp) / _NS or None  # the stamp carries the duration [s]
         self._scenario(lambda: self.sim.apply_wrench(msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z),
-                                                     duration), f"wrench on {msg.header.frame_id}")
+                                                     duration), f"wrench on {msg.header.frame_id}", "/sim/apply_wrench")
 
-    def _scenario(self, action, what: str) -> None:
+    def _scenario(self, action, what: str, topic: str | None = None) -> None:
+        """Apply a scenario change; one refused (a value out of range, a body that does not
+        exist) is logged, and, requested on ``topic``, counted as that topic's rejection."""
         try:
             action()
         except (KinovaSafeComplianceError, ValueError) as error:
-            self.get_logger().warning(f"/sim request refused ({what}): {error}")
+            if topic is not None:
+                self._reject(topic, error)
+            else:
+                self.get_logger().warning(f"{what} refused: {error}")
             return
         self.get_logger().info(f"/sim: {what} at t = {self.sim.time:.3f} s")
 
@@ -345,7 +400,7 @@ class Gen3DriverNode(Node):
 
     # ------------------------------------------------------------------------ status
     def _status(self):
-        extra = dict(self.counters, sim_time=f"{self.sim.time:.3f}", clock_mode=self.params.values["clock_mode"])
+        extra = dict(self.counters, **self.rejections.key_values(), sim_time=f"{self.sim.time:.3f}", clock_mode=self.params.values["clock_mode"])
         if self.box is not None:
             extra["ft_box_client"] = str(self.box.client)
             extra["ft_box_records_sent"] = self.box.counters.records_sent
@@ -359,6 +414,12 @@ class Gen3DriverNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [self._status()]
         self._pub_diag.publish(msg)
+
+    def publish_final_report(self) -> None:
+        """The diagnostics once more before the node stops, acknowledged by reliable readers (a
+        recorder) within 0.5 s: a run's last counts, which the experiments check."""
+        self._publish_diagnostics()
+        self._pub_diag.wait_for_all_acked(Duration(seconds=0.5))
 
     def destroy_node(self):
         if self.box is not None:

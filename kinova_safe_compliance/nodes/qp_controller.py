@@ -50,6 +50,7 @@ import pinocchio as pin
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -77,8 +78,10 @@ from kinova_safe_compliance.nodes.common import (
     qos_for,
     run_node,
 )
+from kinova_safe_compliance.nodes.common.inputs import checked_subscription
 from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
+from kinova_safe_compliance.rejections import RejectionCounts
 
 __all__ = ["Counters", "QpControllerNode", "main"]
 
@@ -197,6 +200,7 @@ class QpControllerNode(Node):
         self._make_core(self._applied)
         self._io = JointStateIO()
         self.counters = Counters()
+        self.rejections = RejectionCounts()  # per input and cause, in diagnostics
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._target_frame = load_contract().topic(TARGET_POSE)["frame_id"]
         self._tau: collections.OrderedDict[int, np.ndarray] = collections.OrderedDict()
@@ -229,7 +233,8 @@ class QpControllerNode(Node):
                                      qos_for(EXTERNAL_TORQUE), callback_group=group, raw=True),
             self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES),
                                      callback_group=group, raw=True)]  # CDR bytes: nodes.common.joint_state
-        self.create_subscription(PoseStamped, TARGET_POSE, self._on_target_pose, qos_for(TARGET_POSE))
+        checked_subscription(self, PoseStamped, TARGET_POSE, self._on_target_pose, qos_for(TARGET_POSE),
+                             lambda error: self._reject_target_pose(error, error.cause))
         contract = load_contract()
         self.create_timer(1.0 / float(contract.topic(STATUS)["rate_hz"]), self._publish_status,
                           clock=self._steady)
@@ -281,12 +286,12 @@ class QpControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState | bytes) -> None:
         arrival = time.perf_counter()
-        if isinstance(msg, bytes):
-            msg = self._io.decode(msg)
         try:
+            if isinstance(msg, bytes):
+                msg = self._io.decode(msg)
             q, v = self._io.read(msg, ("position", "velocity"))
         except JointStateError as error:
-            self._reject_joint_state(str(error))
+            self._reject_joint_state(error)
             return
         stamp_ns, last = _stamp_ns(msg.header.stamp), self._last_received_ns
         if stamp_ns == last:  # the lockstep driver asking again: the same answer, no second tick
@@ -295,7 +300,7 @@ class QpControllerNode(Node):
                 self._command_pub.publish(self._last_command[1])
             return  # (still waiting for its τ̂e: it will be answered once)
         if last is not None and 0 < last - stamp_ns <= self._applied["joint_state_timeout_s"] * _NS:
-            self._reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)")
+            self._reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)", "stamp")
             return
         self._last_received_ns = stamp_ns
         if self._first_ns is None:
@@ -307,12 +312,13 @@ class QpControllerNode(Node):
         self._drain()
 
     def _on_external_torque(self, msg: JointState | bytes) -> None:
-        if isinstance(msg, bytes):
-            msg = self._io.decode(msg)
         try:
+            if isinstance(msg, bytes):
+                msg = self._io.decode(msg)
             (tau,) = self._io.read(msg, ("effort",))
         except JointStateError as error:
             self.counters.external_torques_rejected += 1
+            self.rejections.count(EXTERNAL_TORQUE, error.cause)
             self._log("tau", f"rejected external torque "
                       f"({self.counters.external_torques_rejected} so far): {error}")
             return
@@ -334,14 +340,19 @@ class QpControllerNode(Node):
         else:
             reason = _quaternion_reason(TARGET_POSE, values[3:])
         if reason is not None:
-            self.counters.target_poses_rejected += 1
-            self._log("target", f"rejected target pose: {reason}")
+            self._reject_target_pose(reason, "frame" if reason.startswith("frame_id") else "value")
             return
         self.counters.target_poses += 1
         self._pose_request = _pose_matrix(values)
 
-    def _reject_joint_state(self, reason: str) -> None:
+    def _reject_target_pose(self, reason, cause: str) -> None:
+        self.counters.target_poses_rejected += 1
+        self.rejections.count(TARGET_POSE, cause)
+        self._log("target", f"rejected target pose: {reason}")
+
+    def _reject_joint_state(self, reason, cause: str | None = None) -> None:
         self.counters.joint_states_rejected += 1
+        self.rejections.count(JOINT_STATES, cause or getattr(reason, "cause", "invalid"))
         self._log("joint_state",
                   f"rejected joint state ({self.counters.joint_states_rejected} so far): {reason}")
 
@@ -611,12 +622,18 @@ class QpControllerNode(Node):
         start, before = self._diag_window
         self._diag_window = (now, commands)
         status.values += [KeyValue(key=k, value=str(v))
-                          for k, v in dataclasses.asdict(self.counters).items()]
+                          for k, v in {**dataclasses.asdict(self.counters), **self.rejections.key_values()}.items()]
         status.values.append(KeyValue(key="command_rate_hz",
                                       value=f"{(commands - before) / max(now - start, 1e-9):.1f}"))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
+
+    def publish_final_report(self) -> None:
+        """The diagnostics once more on stop, acknowledged by reliable readers (a recorder)
+        within 0.5 s: the last counts of a run, which the experiments check."""
+        self._publish_diagnostics()
+        self._diag_pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def destroy_node(self):
         path = self.timing.save()

@@ -30,12 +30,14 @@ on a bag's messages: the same code, so a lockstep bag replays to the same τ̂e 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -57,7 +59,7 @@ from kinova_safe_compliance.nodes.common import (
     run_node,
 )
 from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
-from kinova_safe_compliance.nodes.common.wrench import WrenchIO, WrenchValueError
+from kinova_safe_compliance.nodes.common.wrench import WrenchDecodeError, WrenchIO, WrenchValueError
 
 __all__ = ["Counters", "TorqueEstimatorNode", "WrenchError", "main"]
 
@@ -111,6 +113,7 @@ class TorqueEstimatorNode(Node):
         super().__init__(NAME, **kwargs)
         self._params = ContractParameters(self, NAME, validator=_validate)
         self._frame = load_contract().topic(WRENCH)["frame_id"]
+        self._logged: dict[str, float] = {}  # kind -> when last logged (monotonic s)
         self._pipeline = EstimatorPipeline(
             self._params.values, self._frame, take_changes=self._params.take_changes,
             emit=self._publish, log=self._log_event, on_applied=self._on_applied,
@@ -153,39 +156,39 @@ class TorqueEstimatorNode(Node):
     # --- inputs ----------------------------------------------------------------------------
 
     def _on_joint_state(self, msg: JointState | bytes) -> None:
-        if isinstance(msg, bytes):
-            msg = self._io.decode(msg)
         try:
+            if isinstance(msg, bytes):
+                msg = self._io.decode(msg)
             q, v, tau = self._io.read(msg)
         except JointStateError as error:
-            self._pipeline.reject_joint_state(str(error))
+            self._pipeline.reject_joint_state(error)
             return
         self._pipeline.add_joint_state(_ns(msg.header.stamp), q, v, tau, time.monotonic(), msg.header.stamp)
         self._arm_flush_timer()
 
     def _on_wrench(self, msg: WrenchStamped | bytes) -> None:
-        if isinstance(msg, bytes):
-            msg = WrenchIO.decode(msg)
         try:
+            if isinstance(msg, bytes):
+                msg = WrenchIO.decode(msg)
             wrench = _wrench_array(msg, self._frame)
-        except WrenchError as error:
-            self._pipeline.reject_wrench(str(error))
+        except (WrenchDecodeError, WrenchError) as error:
+            self._pipeline.reject_wrench(error)
             return
         self._pipeline.add_wrench(_ns(msg.header.stamp), wrench, time.monotonic())
         self._arm_flush_timer()
 
     def _log_event(self, kind: str, text: str) -> None:
-        # One call site per kind and severity: rclpy throttles per call site, and raises when one
-        # call site logs at two severities.
-        logger = self.get_logger()
-        if kind == "refused":
-            logger.error(text, throttle_duration_sec=1.0)
-        elif kind == "restart":
-            logger.warning(text, throttle_duration_sec=1.0)
-        elif kind == "wrench_rejected":
-            logger.warning(text, throttle_duration_sec=1.0)
+        """At most one line a second per kind. Throttled by hand: rclpy's
+        ``throttle_duration_sec`` inspects the caller's frame on every call, which a flood of
+        rejected messages would pay each time."""
+        now = time.monotonic()
+        if now - self._logged.get(kind, -math.inf) < 1.0:
+            return
+        self._logged[kind] = now
+        if kind == "refused":  # one call site per severity: rclpy refuses a call site that changes it
+            self.get_logger().error(text)
         else:
-            logger.warning(text, throttle_duration_sec=1.0)
+            self.get_logger().warning(text)
 
     # --- held joint states: the wall-clock side of lockstep pairing --------------------------
 
@@ -246,6 +249,7 @@ class TorqueEstimatorNode(Node):
         problems = [text for flag, text in ((js_stale, "no joint states"),
                                             (wrench_stale, "wrench stale: residual only")) if flag]
         values = {**self._rates(), **{k: str(v) for k, v in dataclasses.asdict(self.counters).items()},
+                  **self._pipeline.rejections.key_values(),
                   "pending": str(self._pipeline.pending),
                   "joint_states_stale": str(js_stale).lower(),
                   "wrench_stale": str(wrench_stale).lower(),
@@ -260,6 +264,12 @@ class TorqueEstimatorNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
+
+    def publish_final_report(self) -> None:
+        """The diagnostics once more on stop, acknowledged by reliable readers (a recorder)
+        within 0.5 s: the last counts of a run, which the experiments check."""
+        self._publish_diagnostics()
+        self._diag_pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def _rates(self) -> dict:
         """Processed joint states and received wrenches per second since the last report [Hz]."""

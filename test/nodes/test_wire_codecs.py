@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 
 from kinova_safe_compliance.nodes.common import JointStateError, JointStateIO
 from kinova_safe_compliance.nodes.common.joint_state import DecodedJointState
-from kinova_safe_compliance.nodes.common.wrench import DecodedWrench, WrenchIO, WrenchValueError
+from kinova_safe_compliance.nodes.common.wrench import DecodedWrench, WrenchDecodeError, WrenchIO, WrenchValueError
 
 FIELDS = ("position", "velocity", "effort")
 STAMP = Time(sec=1_797_000_123, nanosec=456_789)
@@ -57,12 +57,29 @@ def test_decoded_joint_state_reads_like_the_message():
 
 @pytest.mark.parametrize("names", [["joint_2", "joint_1", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"],
                                    ["joint_1"], ["j1", "j2", "j3", "j4", "j5", "j6", "j7"]])
-def test_other_names_take_rclpys_path_and_are_rejected_as_before(names):
+def test_other_names_are_read_field_by_field_and_rejected_as_before(names):
     msg = JointState(name=names, position=[0.0] * len(names))
     decoded = IO.decode(serialize_message(msg))
-    assert isinstance(decoded, JointState)
+    assert isinstance(decoded, DecodedJointState) and decoded.name == names
     with pytest.raises(JointStateError, match="joint names must be"):
         IO.read(decoded, ("position",))
+
+
+def test_the_field_by_field_reader_reads_what_rclpy_reads():
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        n = int(rng.integers(0, 9))
+        names = ["".join(rng.choice(list("abcxyz_é"), size=int(rng.integers(1, 12)))) for _ in range(n)]
+        arrays = [rng.normal(size=int(rng.integers(0, 10))).tolist() for _ in range(3)]
+        msg = JointState(name=names, position=arrays[0], velocity=arrays[1], effort=arrays[2])
+        msg.header.frame_id = "f" * int(rng.integers(0, 6))
+        msg.header.stamp = Time(sec=k, nanosec=7 * k)
+        raw = serialize_message(msg)
+        mine, theirs = IO.decode(raw), deserialize_message(raw, JointState)
+        assert (mine.header.frame_id, tuple(mine.header.stamp)) == (theirs.header.frame_id, (k, 7 * k))
+        assert list(mine.name) == list(theirs.name)
+        for field in ("position", "velocity", "effort"):
+            assert np.array_equal(getattr(mine, field), np.array(getattr(theirs, field)))
 
 
 def test_wrong_lengths_and_non_finite_values_are_caught_after_decoding():
@@ -113,12 +130,35 @@ def test_wrench_encode_refuses_non_finite_and_short_wrenches():
 
 
 def test_anything_but_little_endian_cdr_goes_to_rclpy(monkeypatch):
-    from kinova_safe_compliance.nodes.common import joint_state, wrench
+    from kinova_safe_compliance.nodes.common import inputs
 
     calls = []
-    for module in (joint_state, wrench):
-        monkeypatch.setattr(module, "deserialize_message", lambda raw, kind: calls.append(kind) or "rclpy")
+    monkeypatch.setattr(inputs, "deserialize_message", lambda raw, kind: calls.append(kind) or "rclpy")
     big_endian = b"\x00\x00\x00\x00" + IO.encode(STAMP, effort=np.zeros(7))[4:]
     assert IO.decode(big_endian) == "rclpy"
     assert WrenchIO.decode(b"\x00\x00\x00\x00" + WrenchIO("f").encode(STAMP, (0.0,) * 6)[4:]) == "rclpy"
     assert calls == [JointState, WrenchStamped]
+
+
+@pytest.mark.parametrize("raw", [b"", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 37,
+                                 b"\x00\x00\x00\x00" + b"\x00" * 12 + b"\xff\xff\xff\x7f"])
+def test_bytes_that_are_no_message_raise_the_codecs_typed_error(raw):
+    with pytest.raises(JointStateError, match="are not a sensor_msgs/JointState") as caught:
+        IO.decode(raw)
+    assert caught.value.cause == "undecodable"
+    with pytest.raises(WrenchDecodeError, match="are not a geometry_msgs/WrenchStamped") as caught:
+        WrenchIO.decode(raw)
+    assert caught.value.cause == "undecodable"
+
+
+def test_read_names_the_cause_of_each_rejection():
+    causes = {}
+    for label, kwargs in (("length", {"position": np.zeros(6)}), ("non_finite", {"position": np.full(7, np.nan)})):
+        msg = JointState(name=[f"joint_{i}" for i in range(1, 8)], **{k: v.tolist() for k, v in kwargs.items()})
+        with pytest.raises(JointStateError) as caught:
+            IO.read(msg, ("position",))
+        causes[label] = caught.value.cause
+    with pytest.raises(JointStateError) as caught:
+        IO.read(JointState(name=["a"]), ("position",))
+    causes["names"] = caught.value.cause
+    assert causes == {"length": "length", "non_finite": "non_finite", "names": "names"}

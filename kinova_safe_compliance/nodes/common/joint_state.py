@@ -5,8 +5,10 @@ measured here with Fast DDS shared memory, taking a JointState as a Python messa
 against ~20 µs raw, and building one ~20 µs. :meth:`JointStateIO.encode` writes the CDR of a
 message with the contract's names directly (zero padding; what ``serialize_message`` gives);
 :meth:`JointStateIO.decode` reads the layout a contract message has (the names compared as one
-byte string, the arrays by offset) and hands anything else to rclpy's ``deserialize_message``,
-so every message is read exactly as rclpy would and :meth:`JointStateIO.read` checks it the same.
+byte string, the arrays by offset), any other little-endian JointState field by field
+(:func:`kinova_safe_compliance.cdr.read_joint_state`), and hands another encapsulation to
+rclpy's ``deserialize_message``; :meth:`JointStateIO.read` checks every kind the same. Bytes that
+are no JointState raise :class:`JointStateError` with cause ``undecodable``.
 """
 
 from __future__ import annotations
@@ -14,12 +16,13 @@ from __future__ import annotations
 from array import array as pyarray
 
 import numpy as np
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from kinova_safe_compliance.cdr import CDR_LE, STAMP, U32, DecodedJointState, Header, Stamp, cdr_string
+from kinova_safe_compliance.cdr import (
+    CDR_LE, STAMP, U32, CdrError, DecodedJointState, Header, Stamp, cdr_string, read_joint_state)
 from kinova_safe_compliance.description import JOINT_NAMES
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
+from kinova_safe_compliance.nodes.common.inputs import deserialize_or_reject
 
 __all__ = ["DecodedJointState", "Header", "JointStateError", "JointStateIO", "Stamp"]
 
@@ -64,15 +67,15 @@ class JointStateIO:
             JointStateError: wrong names, a field of the wrong length, or a non-finite value.
         """
         if msg.name != self.joints and list(msg.name) != self.joints:
-            raise JointStateError(f"joint names must be {self.joints}, got {list(msg.name)}")
+            raise JointStateError(f"joint names must be {self.joints}, got {list(msg.name)}", cause="names")
         out = []
         for field in fields:
             values = getattr(msg, field)
             if len(values) != self.n:
-                raise JointStateError(f"{field} must have {self.n} values, got {len(values)}")
+                raise JointStateError(f"{field} must have {self.n} values, got {len(values)}", cause="length")
             array = np.array(values, dtype=float)  # array('d') of a received message: via its buffer
             if not np.isfinite(array).all():
-                raise JointStateError(f"{field} has a non-finite value: {list(values)}")
+                raise JointStateError(f"{field} has a non-finite value: {list(values)}", cause="non_finite")
             out.append(array)
         return out
 
@@ -122,10 +125,22 @@ class JointStateIO:
 
     def decode(self, raw: bytes):
         """A received JointState's CDR bytes as a message to :meth:`read`: a
-        :class:`DecodedJointState` for a message with the contract's names (each array empty or
-        n long), else rclpy's own ``deserialize_message``."""
+        :class:`DecodedJointState` (directly for a message with the contract's names and arrays
+        empty or n long, else field by field for any little-endian one), or rclpy's own
+        ``deserialize_message`` for another encapsulation.
+
+        Raises:
+            JointStateError: (cause ``undecodable``) if the bytes are no JointState at all.
+        """
         decoded = self._read_contract_layout(raw)
-        return decoded if decoded is not None else deserialize_message(raw, JointState)
+        if decoded is not None:
+            return decoded
+        try:
+            decoded = read_joint_state(raw)
+        except CdrError as error:
+            raise JointStateError(f"{len(raw)} bytes are not a sensor_msgs/JointState: {error}",
+                                  cause="undecodable") from None
+        return decoded if decoded is not None else deserialize_or_reject(raw, JointState, JointStateError)
 
     def _read_contract_layout(self, raw: bytes) -> DecodedJointState | None:
         """The direct path of :meth:`decode`; None where the bytes are not laid out like a

@@ -64,12 +64,25 @@ def _spin_profiled(nodes, executor, directory: str | None) -> None:
         profile.dump_stats(os.path.join(directory, f"{nodes[0].get_name()}.prof"))
 
 
+#: Called once on Ctrl-C or SIGTERM before the context shuts down: the node's final report.
+_before_shutdown: list = []
+
+
+def _final_reports_then_shutdown() -> None:
+    for report in _before_shutdown:
+        try:
+            report()
+        except Exception as error:  # a report that fails must not keep the node from stopping
+            print(f"final report failed: {type(error).__name__}: {error}", file=sys.stderr)
+    rclpy.try_shutdown()
+
+
 def _shut_down(signum, frame) -> None:
     # Not in the handler itself: it runs between two bytecodes of the main thread, possibly inside
     # rclpy's Context.ok(), which holds the context's lock (not reentrant) that try_shutdown takes
     # too: it then waited for ever (a driver, which asks ok() every loop turn, once in a few
     # stops never exited). A thread takes the lock as soon as the main thread lets go of it.
-    threading.Thread(target=rclpy.try_shutdown, name="shutdown", daemon=True).start()
+    threading.Thread(target=_final_reports_then_shutdown, name="shutdown", daemon=True).start()
 
 
 def run_node(node_class, args=None) -> int:
@@ -81,7 +94,10 @@ def run_node(node_class, args=None) -> int:
 
     Ctrl-C and SIGTERM shut the context down (the loops see it and return) instead of raising
     KeyboardInterrupt: raised inside a message's conversion in ``take_message`` it surfaced as a
-    pybind RuntimeError and a traceback at exit.
+    pybind RuntimeError and a traceback at exit. Before that, a node's ``publish_final_report()``
+    (if it has one) publishes its last counters, while the context can still carry them: the
+    experiments read them from the recorded ``/diagnostics`` to tell a lockstep run that stayed
+    exact from one where a wall-clock timeout fired.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -90,6 +106,8 @@ def run_node(node_class, args=None) -> int:
     code = 0
     try:
         node = node_class()
+        if callable(getattr(node, "publish_final_report", None)):
+            _before_shutdown.append(node.publish_final_report)
         apply_realtime_priority(getattr(node, "realtime_priority", 0), node.get_logger().info)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -108,6 +126,7 @@ def run_node(node_class, args=None) -> int:
         # Ctrl-C tore the context down under a call in flight: a clean stop all the same.
     finally:
         if node is not None:
+            code = code or getattr(node, "exit_code", 0)  # a node that stopped itself on a failure
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -1,8 +1,8 @@
 """geometry_msgs/WrenchStamped as CDR bytes, both ways, for the 1 kHz wrench topics.
 
 The same reasoning and rules as :mod:`kinova_safe_compliance.nodes.common.joint_state`: encode
-with zero padding, decode a plain little-endian message directly and hand anything else to
-rclpy's ``deserialize_message``.
+with zero padding, decode a plain little-endian message directly (other little-endian bytes are
+no WrenchStamped) and hand another encapsulation to rclpy's ``deserialize_message``.
 """
 
 from __future__ import annotations
@@ -11,16 +11,20 @@ import math
 import struct
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.serialization import deserialize_message
 
 from kinova_safe_compliance.cdr import CDR_LE, SIX, STAMP, DecodedWrench, cdr_string, read_wrench
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
+from kinova_safe_compliance.nodes.common.inputs import deserialize_or_reject
 
-__all__ = ["DecodedWrench", "WrenchIO", "WrenchValueError"]
+__all__ = ["DecodedWrench", "WrenchDecodeError", "WrenchIO", "WrenchValueError"]
 
 
 class WrenchValueError(KinovaSafeComplianceError):
     """A wrench that must not be published (not six finite values)."""
+
+
+class WrenchDecodeError(KinovaSafeComplianceError):
+    """Received bytes that are no WrenchStamped."""
 
 
 class WrenchIO:
@@ -49,6 +53,15 @@ class WrenchIO:
     @staticmethod
     def decode(raw: bytes):
         """A received WrenchStamped's bytes: a :class:`DecodedWrench`, or rclpy's message for
-        anything but plain little-endian CDR."""
+        anything but plain little-endian CDR.
+
+        Raises:
+            WrenchDecodeError: (cause ``undecodable``) if the bytes are no WrenchStamped at all.
+        """
         decoded = read_wrench(raw)
-        return decoded if decoded is not None else deserialize_message(raw, WrenchStamped)
+        if decoded is not None:
+            return decoded
+        if raw[:2] == CDR_LE[:2]:  # plain little endian, yet not a WrenchStamped's layout
+            raise WrenchDecodeError(f"{len(raw)} bytes are not a geometry_msgs/WrenchStamped "
+                                    "(little-endian CDR of another size or a bad frame_id)", cause="undecodable")
+        return deserialize_or_reject(raw, WrenchStamped, WrenchDecodeError)
