@@ -2,10 +2,13 @@
 
 Each node runs as its own process (``python -m kinova_safe_compliance.nodes.<name>``) with its
 ``config/<name>.yaml`` and a generated overrides file for the timing mode; logs are forwarded with
-a ``[name]`` prefix. The launcher waits until every node is in the ROS graph, then supervises: on
-Ctrl-C (or SIGTERM) it stops every node cleanly; when one node dies it says which and with what
-exit code, stops the others and exits non-zero. ``--composed`` runs all nodes in this one process
-on one executor instead.
+a ``[name]`` prefix. The launcher waits until every node is in the ROS graph, then supervises
+(:mod:`kinova_safe_compliance.tools.supervision`): on Ctrl-C (or SIGTERM) it stops every node
+cleanly; when a node dies it says which and with what exit code; in realtime the rest of the
+graph runs on (the driver holds the arm) and ``--restart`` starts the node again, while the
+driver ending, or any node in lockstep, stops the graph. The graph's aggregate status goes to
+``/diagnostics`` as ``bringup: graph``. ``--composed`` runs all nodes in this one process on one
+executor instead.
 
 Mode overrides (``--mode``): lockstep sets the driver's ``clock_mode``, ``use_sim_time`` and stamp
 matching in the estimator and the controller, sequence stamps in the wrench publisher, so a run is
@@ -45,6 +48,7 @@ from pathlib import Path
 import yaml
 
 from kinova_safe_compliance.resources import share_dir
+from kinova_safe_compliance.tools.supervision import Action, Supervisor
 
 __all__ = ["GRAPH", "main", "mode_overrides", "parse_overrides"]
 
@@ -117,10 +121,12 @@ class _Graph:
 
     def __init__(self, env: dict | None = None, nice: int = 0):
         self.procs: dict[str, subprocess.Popen] = {}
+        self._reported: set[str] = set()  # names whose end ended() has returned
         self._env = env
         self._nice = ["nice", "-n", str(nice)] if nice else []
 
     def start(self, name: str, params: list[str]) -> None:
+        self._reported.discard(name)
         args = [*self._nice, sys.executable, "-m", f"kinova_safe_compliance.nodes.{name}", "--ros-args"]
         for path in params:
             args += ["--params-file", path]
@@ -134,6 +140,14 @@ class _Graph:
             if proc.poll() is not None:
                 return name, proc.returncode
         return None
+
+    def ended(self) -> list[tuple[str, int]]:
+        """(name, exit code) of each node process that ended since the last call (the driver
+        first: a finished scenario ends the others too)."""
+        ended = [(name, proc.returncode) for name, proc in self.procs.items()
+                 if proc.poll() is not None and name not in self._reported]
+        self._reported.update(name for name, _ in ended)
+        return sorted(ended, key=lambda item: item[0] != "gen3_driver")
 
     def stop(self, grace_s: float = 10.0) -> None:
         for proc in self.procs.values():
@@ -211,6 +225,87 @@ def _niceness(args) -> int:
     return args.nice if args.nice is not None else (_LOCKSTEP_NICE if args.mode == "lockstep" else 0)
 
 
+class _GraphReporter:
+    """bringup's own node: takes the nodes' ``/diagnostics`` and publishes the graph's aggregate
+    there once a second (``bringup: graph``, :meth:`Supervisor.graph_status`)."""
+
+    def __init__(self, supervisor: Supervisor):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from kinova_safe_compliance.nodes.common import qos_for
+        from kinova_safe_compliance.nodes.common.inputs import checked_subscription
+
+        self._supervisor, self._array = supervisor, DiagnosticArray
+        self._context = Context()
+        rclpy.init(args=[], context=self._context)
+        self._node = rclpy.create_node("bringup", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        qos = qos_for("/diagnostics")
+        self._pub = self._node.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        checked_subscription(self._node, DiagnosticArray, "/diagnostics", self._on_diagnostics, qos,
+                             lambda error: None)  # a malformed array carries no node's status
+        self._node.create_timer(1.0, self._publish)
+
+    def _on_diagnostics(self, msg) -> None:
+        now = time.monotonic()
+        for status in msg.status:
+            self._supervisor.report(status.name, status.level[0], status.message, now)  # an octet
+
+    def _publish(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+        level, message, values = self._supervisor.graph_status(time.monotonic())
+        status = DiagnosticStatus(level=bytes([level]), name="bringup: graph", message=message, hardware_id="",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = self._array(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._pub.publish(array)
+
+    def spin_once(self, timeout_s: float) -> None:
+        self._executor.spin_once(timeout_sec=timeout_s)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._node.destroy_node()
+        rclpy.shutdown(context=self._context)
+
+
+def _supervise(graph: _Graph, files, args, stop: threading.Event) -> int:
+    """Until Ctrl-C, the duration, or the end of the run (:class:`Supervisor`); the exit code."""
+    supervisor = Supervisor(files, lockstep=args.mode == "lockstep", restart=args.restart)
+    reporter = _GraphReporter(supervisor)
+    try:
+        deadline = time.monotonic() + args.duration if args.duration else None
+        while not stop.is_set():
+            for name, code in graph.ended():
+                action = supervisor.exited(name, code)
+                if action is Action.FINISHED:
+                    print("bringup: gen3_driver finished its scenario; stopping the graph", flush=True)
+                    return 0
+                if action is Action.STOP:
+                    print(f"bringup: node {name} exited with code {code}; stopping the graph", flush=True)
+                    return code or 1
+                if action is Action.RESTART:
+                    graph.start(name, files[name])
+                    count = supervisor.restarted(name)
+                    print(f"bringup: node {name} exited with code {code}; restarted it "
+                          f"({count} of {supervisor.max_restarts})", flush=True)
+                else:
+                    print(f"bringup: node {name} exited with code {code}; the rest of the graph runs on "
+                          "(the driver's watchdog holds the arm; --restart restarts a node)", flush=True)
+            if deadline is not None and time.monotonic() > deadline:
+                return 0
+            reporter.spin_once(0.1)
+        return 0
+    finally:
+        reporter.close()
+
+
 def _run_processes(files, args) -> int:
     _use_transport(args.transport)
     graph = _Graph(dict(os.environ), _niceness(args))
@@ -223,19 +318,7 @@ def _run_processes(files, args) -> int:
             print(f"bringup: the graph did not come up ({why})", flush=True)
             return 1
         print(f"bringup: graph up ({', '.join(files)}) in {args.mode} mode", flush=True)
-        deadline = time.monotonic() + args.duration if args.duration else None
-        while not stop.is_set():
-            failed = graph.dead()
-            if failed == ("gen3_driver", 0):  # a scenario's `end` action: the run is complete
-                print("bringup: gen3_driver finished its scenario; stopping the graph", flush=True)
-                return 0
-            if failed is not None:
-                print(f"bringup: node {failed[0]} exited with code {failed[1]}; stopping the graph", flush=True)
-                return failed[1] or 1
-            if deadline is not None and time.monotonic() > deadline:
-                break
-            stop.wait(0.1)
-        return 0
+        return _supervise(graph, files, args, stop)
     finally:
         graph.stop()
         print("bringup: stopped", flush=True)
@@ -296,6 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="niceness of the nodes (default: lockstep 5, so that a recorder or a test at normal "
                              "priority keeps up with a graph that runs as fast as it can; realtime 0)")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: run)")
+    parser.add_argument("--restart", action="store_true",
+                        help="realtime: start a node that died again (at most 3 times each); the driver's "
+                             "faults are cleared by its ~/clear_faults service, not by a restart")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="[s] to wait for the graph")
     return parser
 

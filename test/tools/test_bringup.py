@@ -62,7 +62,7 @@ def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclp
     got = _commands(rclpy_context, proc, 200)
     assert len(got) >= 200, proc.stdout.read() if proc.poll() is not None else "too few commands"
     assert all(len(m.effort) == 7 for m in got)
-    nodes = descendants(proc.pid)
+    nodes = _node_pids(proc.pid)
     assert len(nodes) == 4
     assert [os.getpriority(os.PRIO_PROCESS, pid) for pid in nodes] == [os.getpriority(os.PRIO_PROCESS, 0)] * 4
     os.killpg(proc.pid, signal.SIGINT)
@@ -103,7 +103,7 @@ def test_shared_memory_graph_comes_up_from_a_shell_without_a_discovery_range(spa
 @pytest.mark.timeout(120)
 def test_lockstep_nodes_yield_to_processes_at_normal_priority(spawn, tmp_path):
     proc, log = _graph_up(spawn, tmp_path, "--mode", "lockstep")
-    nodes = descendants(proc.pid)
+    nodes = _node_pids(proc.pid)
     assert len(nodes) == 4
     # niceness 5 above this process's: a recorder next to the graph keeps up (see bringup)
     assert [os.getpriority(os.PRIO_PROCESS, pid) for pid in nodes] == [os.getpriority(os.PRIO_PROCESS, 0) + 5] * 4
@@ -111,16 +111,81 @@ def test_lockstep_nodes_yield_to_processes_at_normal_priority(spawn, tmp_path):
     assert proc.wait(timeout=30) == 0, log.read_text()
 
 
+def _node_pids(bringup_pid: int, name: str = "") -> list[int]:
+    """bringup's node processes (of ``name``): not a short-lived helper a node may run, such as
+    the ``ldconfig`` of ctypes' library lookup."""
+    pids = []
+    for pid in descendants(bringup_pid):
+        try:
+            if f"kinova_safe_compliance.nodes.{name}".encode() in open(f"/proc/{pid}/cmdline", "rb").read():
+                pids.append(pid)
+        except OSError:  # it ended meanwhile
+            pass
+    return pids
+
+
+def _node_pid(bringup_pid: int, name: str) -> int:
+    (pid,) = _node_pids(bringup_pid, name)
+    return pid
+
+
+def _graph_status(rclpy_context, predicate, timeout: float = 30.0):
+    """The first ``bringup: graph`` status on /diagnostics for which ``predicate`` holds, or None."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    node = rclpy.create_node("graph_status_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    found = []
+
+    def take(msg):
+        found.extend(s for s in msg.status if s.name == "bringup: graph" and predicate(s))
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", take, qos_for("/diagnostics"))
+    try:
+        deadline = time.monotonic() + timeout
+        while not found and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+    return found[0] if found else None
+
+
 @pytest.mark.timeout(120)
-def test_a_node_that_dies_stops_the_graph_and_is_named(spawn, tmp_path):
+def test_a_node_that_dies_is_named_and_the_driver_holds_on(spawn, tmp_path, rclpy_context):
     proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime")
-    nodes = descendants(proc.pid)
-    victim = next(pid for pid in nodes if b"torque_estimator" in open(f"/proc/{pid}/cmdline", "rb").read())
-    os.kill(victim, signal.SIGKILL)
+    os.kill(_node_pid(proc.pid, "torque_estimator"), signal.SIGKILL)
+    status = _graph_status(rclpy_context, lambda s: s.level == b"\x02")
+    assert status is not None, log.read_text()
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["torque_estimator process"] == "exited (-9)" and values["gen3_driver process"] == "running"
+    assert "torque_estimator: exited with code -9" in status.message
+    assert proc.poll() is None, log.read_text()
+    assert "node torque_estimator exited with code -9; the rest of the graph runs on" in log.read_text()
+    assert len(_commands(rclpy_context, proc, 100)) == 100  # the controller still commands the driver
+
+
+@pytest.mark.timeout(120)
+def test_restart_brings_a_dead_node_back(spawn, tmp_path, rclpy_context):
+    proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime", "--restart")
+    first = _node_pid(proc.pid, "qp_controller")
+    os.kill(first, signal.SIGKILL)
+    status = _graph_status(rclpy_context, lambda s: {kv.key: kv.value for kv in s.values}.get(
+        "qp_controller restarts") == "1" and {kv.key: kv.value for kv in s.values}.get("qp_controller level") != "STALE")
+    assert status is not None, log.read_text()
+    assert "node qp_controller exited with code -9; restarted it (1 of 3)" in log.read_text()
+    assert _node_pid(proc.pid, "qp_controller") != first
+    assert len(_commands(rclpy_context, proc, 100)) == 100, log.read_text()  # the new controller commands
+
+
+@pytest.mark.timeout(120)
+def test_in_lockstep_a_node_that_dies_stops_the_graph(spawn, tmp_path):
+    proc, log = _graph_up(spawn, tmp_path, "--mode", "lockstep")
+    nodes = _node_pids(proc.pid)
+    os.kill(_node_pid(proc.pid, "torque_estimator"), signal.SIGKILL)
     proc.wait(timeout=30)
-    out = log.read_text()
     assert proc.returncode != 0
-    assert "node torque_estimator exited with code -9; stopping the graph" in out
+    assert "node torque_estimator exited with code -9; stopping the graph" in log.read_text()
     assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
 
 
