@@ -267,7 +267,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "bags")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    domain = int(os.environ.get("ROS_DOMAIN_ID") or default_domain_id())
+    domain = default_domain_id()  # the caller's ROS_DOMAIN_ID, else a free one
     os.environ.update(RosEnvironment(domain).variables())  # this process's switch node joins the run
     runner = _CompressedRunner(RosEnvironment(domain), timeout_s=300.0, retries=1)
     manifest_path = args.out / "manifest.yaml"

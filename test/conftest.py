@@ -3,8 +3,9 @@
 Also a short report for failed comparisons of long byte strings (the bit-for-bit checks compare
 ``array.tobytes()``): pytest's own diff of two 60 kB byte strings ran past the 300 s timeout.
 
-Isolation: a ROS_DOMAIN_ID derived from this process id plus localhost-only discovery, so two
-test runs on one machine (a developer's and CI's) never see each other's nodes.
+Isolation: the caller's ROS_DOMAIN_ID when one is set (every process the tests start uses it),
+else a domain that no participant on this host uses, plus localhost-only discovery, so two test
+runs on one machine (a developer's and CI's) never see each other's nodes.
 """
 
 from __future__ import annotations
@@ -18,9 +19,15 @@ from pathlib import Path
 
 import pytest
 
-from kinova_safe_compliance.experiments.processes import descendants
+from kinova_safe_compliance.experiments.processes import default_domain_id, descendants
 
-DOMAIN_ID = 1 + os.getpid() % 100
+DOMAIN_ID = default_domain_id()
+_DOMAIN_GIVEN = bool(os.environ.get("ROS_DOMAIN_ID", "").strip())
+
+
+def pytest_report_header(config):
+    source = "the caller's" if _DOMAIN_GIVEN else "free, chosen"
+    return f"ROS_DOMAIN_ID: {DOMAIN_ID} ({source})"
 
 
 def pytest_assertrepr_compare(op, left, right):

@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--runs-root", type=Path, default=Path("runs"),
                         help="parent of the default run directory (default: ./runs)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID of every process of the run (default: from this process id)")
+                        help="ROS_DOMAIN_ID of every process of the run (default: the environment's "
+                             "ROS_DOMAIN_ID, else a domain no participant on this host uses)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 

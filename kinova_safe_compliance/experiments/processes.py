@@ -19,16 +19,34 @@ import subprocess
 import time
 from pathlib import Path
 
-from kinova_safe_compliance.tools.fastdds import domain_port_range
+from kinova_safe_compliance.tools.fastdds import domain_in_use, domain_port_range
 
 __all__ = ["FREE_PORT_RANGE", "ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
 
 _DOMAIN_IDS = 100  # 1..100: inside the range ROS 2 documents as safe on Linux (0..101)
 
 
-def default_domain_id(pid: int | None = None) -> int:
-    """A ROS domain id derived from a process id (default: this one), in 1..100."""
-    return 1 + (os.getpid() if pid is None else pid) % _DOMAIN_IDS
+def default_domain_id(environ=None, pid: int | None = None, in_use=domain_in_use) -> int:
+    """The ROS domain id of a run: the caller's ``ROS_DOMAIN_ID`` when the environment gives
+    one; otherwise a free one (no participant on this host uses it), searched in 1..100 from a
+    start derived from the process id (default: this one), so that runs started side by side
+    begin their search apart.
+
+    Raises:
+        ValueError: the environment's ROS_DOMAIN_ID is not an integer, or every domain is in use.
+    """
+    given = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if given:
+        try:
+            return int(given)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID must be an integer, got {given!r}") from None
+    start = (os.getpid() if pid is None else pid) % _DOMAIN_IDS
+    for k in range(_DOMAIN_IDS):
+        candidate = 1 + (start + k) % _DOMAIN_IDS
+        if not in_use(candidate):
+            return candidate
+    raise ValueError(f"every ROS domain in 1..{_DOMAIN_IDS} is in use on this host: set ROS_DOMAIN_ID")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kinova_safe_compliance.experiments.processes import ManagedProcess, descendants, free_udp_port
+from kinova_safe_compliance.experiments.processes import ManagedProcess, default_domain_id, descendants, free_udp_port
 
 __all__ = ["main", "summarise_controller", "summarise_driver"]
 
@@ -307,7 +307,7 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results = {"created": created, "command": "scripts/bench " + " ".join(argv if argv is not None else sys.argv[1:]),
                "composed": args.composed, "transport": args.transport, "machine": machine()}
-    domain = 1 + (os.getpid() + 40) % 100
+    domain = default_domain_id()  # the caller's ROS_DOMAIN_ID, else a free one
     try:
         with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
             tmp = Path(tmp)

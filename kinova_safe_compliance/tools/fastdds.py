@@ -56,7 +56,8 @@ from pathlib import Path
 
 from kinova_safe_compliance.resources import config_path
 
-__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "domain_port_range", "remove_unused_ports", "with_profile"]
+__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "domain_in_use", "domain_port_range", "remove_unused_ports",
+           "with_profile"]
 
 BAG_RECORD_PROFILE = "fastdds_bag_record.xml"
 #: Where Fast DDS looks for an XML profile file (2.x, what Jazzy ships, reads the first; 3.x the second).
@@ -145,3 +146,28 @@ def remove_unused_ports(domain_id: int, shm_dir: Path = SHM_DIR, proc_dir: Path 
             except FileNotFoundError:  # removed meanwhile
                 continue
     return removed
+
+
+def _bound_udp_ports(proc_dir: Path) -> set[int]:
+    """Local UDP ports some socket of this network namespace is bound to (IPv4 and IPv6)."""
+    ports: set[int] = set()
+    for table in ("net/udp", "net/udp6"):
+        try:
+            lines = (proc_dir / table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if len(fields) > 1:
+                ports.add(int(fields[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+def domain_in_use(domain_id: int, proc_dir: Path = Path("/proc")) -> bool:
+    """Whether some participant on this host uses ``domain_id``: a UDP socket bound to one of its
+    ports, or a shared-memory port file of it that a process has mapped (a participant on
+    shared memory only binds no UDP port)."""
+    ports = domain_port_range(domain_id)
+    if any(port in ports for port in _bound_udp_ports(proc_dir)):
+        return True
+    return any(int(name[len(PORT_PREFIX):]) in ports for name in _mapped_ports(proc_dir))
