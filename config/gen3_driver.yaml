@@ -11,6 +11,7 @@ gen3_driver:
     lockstep_min_subscribers: 1  # lockstep start gate: subscribers of /gen3/joint_states to wait for
     lockstep_wait_for_ft_client: true  # lockstep start gate: wait for an RDT client of the simulated box
     lockstep_start_settle_s: 0.5  # [s] lockstep start gate: held this long before state 0 (late readers)
+    lockstep_start_timeout_s: 60.0  # [s] lockstep: state 0 unanswered this long ends the driver with code 2
     status_rate_hz: 50.0  # [Hz] rate of /gen3/status
     scenario_file: ""  # YAML list of timed simulation actions (kinova_safe_compliance.sim.schedule); empty = none
     publish_ground_truth: true  # publish /sim/external_torque and /sim/ft_wrench every step (while subscribed)
@@ -20,6 +21,7 @@ gen3_driver:
       port: 49152  # UDP port of the simulated box (ATI's RDT port; 0 = any free port)
       counts_per_force: 1000000.0  # [counts/N] cfgcpf of the simulated box
       counts_per_torque: 1000000.0  # [counts/(N.m)] cfgcpt of the simulated box
+      allow_takeover: true  # a start from another RDT client takes the running stream, as on a real Net F/T; false: ignored and counted
     reality_gap: true  # master switch: false turns every effect off
     seed: 0  # seed of every random draw (model error, bias, noise)
     initial_position: [0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633]  # [rad] initial joint angles (gen3.xml home)
@@ -58,7 +60,7 @@ gen3_driver:
       max_velocity_small_deg_s: 200.0  # [deg/s] MAXIMUM_VELOCITY, small
       max_torque_large: 104.5  # [N.m] MAXIMUM_TORQUE reading, large (UG85)
       max_torque_small: 51.3  # [N.m] MAXIMUM_TORQUE reading, small (UG85)
-      watchdog_timeout: 2.0  # [s] silent stream in TORQUE -> WATCHDOG_TRIGGERED (2 s = connection_inactivity_timeout, K-py)
+      watchdog_timeout: 0.02  # [s] silent stream in TORQUE -> WATCHDOG_TRIGGERED: 20 missed 1 kHz periods (Kortex gives no actuator period; libfranka's 20 lost packets in a row)
       switch_tolerance_deg: 0.5  # [deg] |commanded - measured| allowed when switching control mode (estimate, < 3 deg warning)
     scene:
       payload_mass: 1.25  # [kg] default payload mass (paper, Table I)

@@ -246,6 +246,8 @@ nodes:
                    description: "lockstep start gate: also wait until an RDT client streams from the simulated box"}
       lockstep_start_settle_s: {type: double, default: 0.5, unit: s, range: [0.0, 10.0], read_only: true,
                    description: "lockstep start gate: publish state 0 only once the gate has held this long; the counts are the writers' side of each match, and a subscriber whose own side comes later loses what was sent before (a recorder lost states 0-8)"}
+      lockstep_start_timeout_s: {type: double, default: 60.0, unit: s, range: [1.0, 3600.0], read_only: true,
+                   description: "lockstep: wall time state 0 may wait for its first command (republished every 0.1 s meanwhile); then the driver says why and exits with code 2 instead of waiting for ever"}
       status_rate_hz: {type: double, default: 50.0, unit: Hz, range: [1.0, 1000.0], read_only: true,
                    description: "rate of /gen3/status"}
       scenario_file: {type: string, default: "", read_only: true,
@@ -262,6 +264,8 @@ nodes:
                    description: "cfgcpf of the simulated box"}
       ft_box.counts_per_torque: {type: double, default: 1000000.0, unit: counts/(N.m), range: [1.0, 1000000000.0], read_only: true,
                    description: "cfgcpt of the simulated box"}
+      ft_box.allow_takeover: {type: bool, default: true, read_only: true,
+                   description: "a start from another RDT client while the box streams takes the stream, as on a real Net F/T (the newest requester wins, the old client sees silence); false: the box keeps its client and ignores, and counts, the others' starts"}
       # Simulation and reality gap (kinova_safe_compliance.sim.config; a test keeps the two equal).
       # All read-only: the model is built once at start-up.
       reality_gap: {type: bool, default: true, read_only: true,
@@ -324,8 +328,8 @@ nodes:
         description: "MAXIMUM_TORQUE reading, large (UG85)"}
       kortex.max_torque_small: {type: double, default: 51.3, unit: "N.m", range: [1.0, 52.0], read_only: true,
         description: "MAXIMUM_TORQUE reading, small (UG85)"}
-      kortex.watchdog_timeout: {type: double, default: 2.0, unit: "s", range: [0.002, 60.0], read_only: true,
-        description: "silent stream in TORQUE -> WATCHDOG_TRIGGERED (2 s = connection_inactivity_timeout, K-py)"}
+      kortex.watchdog_timeout: {type: double, default: 0.02, unit: "s", range: [0.002, 60.0], read_only: true,
+        description: "silent stream in TORQUE -> WATCHDOG_TRIGGERED: 20 missed 1 kHz periods (Kortex gives no actuator period; libfranka's 20 lost packets in a row)"}
       kortex.switch_tolerance_deg: {type: double, default: 0.5, unit: "deg", range: [0.001, 5.0], read_only: true,
         description: "|commanded - measured| allowed when switching control mode (estimate, < 3 deg warning)"}
       scene.payload_mass: {type: double, default: 1.25, unit: "kg", range: [0.01, 10.0], read_only: true,
