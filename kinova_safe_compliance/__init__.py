@@ -5,4 +5,11 @@ simulation, estimation, control and RDT packages), thin rclpy nodes in ``nodes``
 interface contract in ``msg_conventions/`` loaded by ``contract``.
 """
 
+import os
+
 __version__ = "0.1.0"
+
+# The package never renders. Unless told otherwise, MuJoCo's import then skips its OpenGL probe,
+# which starts a Python subprocess (glfw's library check) in the importing process's group: a
+# Ctrl-C landing during that start-up printed a traceback into the launcher's output.
+os.environ.setdefault("MUJOCO_GL", "disable")

@@ -44,6 +44,7 @@ def test_a_mapped_shared_memory_port_marks_its_domain_in_use(tmp_path):
     assert not domain_in_use(3, tmp_path)
 
 
+@pytest.mark.integration  # starts a process
 def test_the_suite_runs_on_the_callers_domain(tmp_path):
     import os
     import subprocess
@@ -52,7 +53,7 @@ def test_the_suite_runs_on_the_callers_domain(tmp_path):
 
     root = Path(__file__).resolve().parents[2]
     env = dict(os.environ, ROS_DOMAIN_ID="137")
-    out = subprocess.run([sys.executable, "-m", "pytest", "--co", "-q", "-p", "no:cacheprovider",
+    out = subprocess.run([sys.executable, "-m", "pytest", "--co", "-p", "no:cacheprovider",
                           "test/foundation/test_rejections.py"], cwd=root, env=env, capture_output=True,
                          text=True, timeout=120).stdout
     assert "ROS_DOMAIN_ID: 137 (the caller's)" in out, out
