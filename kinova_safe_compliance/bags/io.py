@@ -36,15 +36,16 @@ import numpy as np
 import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from kinova_safe_compliance.bags.recovery import RecoveredMcap, RecoveryError, is_unfinished
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
+from kinova_safe_compliance.wire.cdr import CdrError, typestore
+from kinova_safe_compliance.wire.cdr import deserialize as _deserialize
 
 __all__ = ["BagError", "BagRecoveredWarning", "BagWriter", "FLUSH_INTERVAL_S", "TopicData", "bag_topics",
            "deserialize", "iter_messages", "qos_profile", "read_bag", "TYPESTORE"]
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+TYPESTORE = typestore()  # the wire codecs' own
 _STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 
 
@@ -362,9 +363,9 @@ def deserialize(raw: bytes, msgtype: str, where: str = "message"):
         BagError: the bytes are not a ``msgtype`` (a corrupt record).
     """
     try:
-        return TYPESTORE.deserialize_cdr(raw, msgtype)
-    except Exception as error:  # noqa: BLE001 - malformed CDR raises several types
-        raise BagError(f"{where}: cannot decode a {msgtype}: {type(error).__name__}: {error}") from None
+        return _deserialize(raw, msgtype)
+    except CdrError as error:
+        raise BagError(f"{where}: cannot decode a {msgtype}: {error}") from None
 
 
 def read_bag(path: str | Path, topics=None, expected_types: dict | None = None) -> dict[str, TopicData]:

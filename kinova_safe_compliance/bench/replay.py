@@ -59,7 +59,7 @@ def lockstep_bag(path: str | Path, seconds: float = 10.0, seed: int = 0) -> Path
 
 
 def _one_replay(bag: Path, out: Path) -> dict:
-    from kinova_safe_compliance.tools.bringup import mode_overrides  # the value bringup gives the node
+    from kinova_safe_compliance.timing_modes import mode_overrides  # the value bringup gives the node
 
     start, c0 = time.perf_counter(), time.process_time()
     messages = read_inputs(bag)

@@ -28,6 +28,7 @@ from kinova_safe_compliance.experiments.motion import push, tool_twist_norms
 from kinova_safe_compliance.experiments.report import fmt, markdown_table, reality_gap_rows
 from kinova_safe_compliance.experiments.signals import ESTIMATOR_TOPICS, load_estimator_record
 from kinova_safe_compliance.experiments.trial import Trial, TrialError
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["DESCRIPTION", "plan", "run"]
 
@@ -56,7 +57,7 @@ def plan(settings: dict) -> tuple[Trial, list[LiveChange], list[tuple]]:
     controller = {"tasks.ee_pose.gamma": 0.0, "tasks.posture.gamma": 0.0, **(s.get("controller") or {})}
     parameters = node_parameters(s, driver={"initial_position": list(s["initial_position"])},
                                  controller=controller)
-    topics = tuple(ESTIMATOR_TOPICS) + ("/gen3/joint_command", "/qp_controller/status", "/gen3/status")
+    topics = tuple(ESTIMATOR_TOPICS) + (TOPICS.gen3.joint_command, TOPICS.qp_controller.status, TOPICS.gen3.status)
     return Trial("demo", tuple(scenario), parameters, topics), changes, modes
 
 

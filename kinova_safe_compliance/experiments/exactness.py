@@ -15,6 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from kinova_safe_compliance.bags import deserialize, iter_messages
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["EXACTNESS_COUNTERS", "final_counters", "lockstep_problems"]
 
@@ -29,8 +30,8 @@ EXACTNESS_COUNTERS = {
 def final_counters(bag: str | Path) -> dict[str, dict[str, str]]:
     """Node name → {key: value} of the last DiagnosticStatus of each node on ``/diagnostics``."""
     last: dict[str, dict[str, str]] = {}
-    for _, msgtype, _, raw in iter_messages(bag, ["/diagnostics"]):
-        for status in deserialize(raw, msgtype, "/diagnostics").status:
+    for _, msgtype, _, raw in iter_messages(bag, [TOPICS.diagnostics]):
+        for status in deserialize(raw, msgtype, TOPICS.diagnostics).status:
             last[status.name] = {kv.key: kv.value for kv in status.values}
     return last
 

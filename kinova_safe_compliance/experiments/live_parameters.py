@@ -76,6 +76,7 @@ class ParameterScheduler(threading.Thread):
         from rosgraph_msgs.msg import Clock
 
         from kinova_safe_compliance.nodes.common import qos_for
+        from kinova_safe_compliance.wire.topics import TOPICS
 
         node = Node("demo_parameter_scheduler", context=context)
         clients = {c.node: node.create_client(SetParameters, f"/{c.node}/set_parameters") for c in self.changes}
@@ -90,7 +91,7 @@ class ParameterScheduler(threading.Thread):
                 future = clients[change.node].call_async(request)
                 future.add_done_callback(lambda f, c=change: self._answered(c, f))
 
-        node.create_subscription(Clock, "/clock", on_clock, qos_for("/clock"))
+        node.create_subscription(Clock, TOPICS.clock, on_clock, qos_for(TOPICS.clock))
         return node
 
     @staticmethod

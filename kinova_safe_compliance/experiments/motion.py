@@ -13,16 +13,17 @@ from pathlib import Path
 import numpy as np
 
 from kinova_safe_compliance.experiments.analysis import AnalysisError
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["MOTION_TOPICS", "MotionRecord", "controller_setting", "joint_displacement", "load_motion_record", "push",
            "qp_velocity_limit", "tool_displacement", "tool_twist_norms", "window_stats", "wrapped"]
 
 #: What the controller experiments record: the driver's state and truth, the estimator's output.
 MOTION_TOPICS = (
-    "/gen3/joint_states",                 # q [rad], q̇ [rad/s]
-    "/sim/external_torque",               # true τe [N.m]
-    "/torque_estimator/external_torque",  # τ̂e [N.m]
-    "/torque_estimator/ee_wrench",        # (Jᵀ)⁺τ̂e at ft_frame [N, N.m]
+    TOPICS.gen3.joint_states,                 # q [rad], q̇ [rad/s]
+    TOPICS.sim.external_torque,               # true τe [N.m]
+    TOPICS.torque_estimator.external_torque,  # τ̂e [N.m]
+    TOPICS.torque_estimator.ee_wrench,        # (Jᵀ)⁺τ̂e at ft_frame [N, N.m]
 )
 _DRIVER_TOPICS = MOTION_TOPICS[:2]
 
@@ -62,19 +63,19 @@ def load_motion_record(bag: Path, max_missing_fraction: float = 0.01) -> MotionR
     contract = load_contract()
     data = read_bag(bag, MOTION_TOPICS, {topic: contract.topic(topic)["type"] for topic in MOTION_TOPICS})
     common, rows = align_stamps({topic: data[topic].stamp_ns for topic in _DRIVER_TOPICS})
-    states = len(np.unique(data["/gen3/joint_states"].stamp_ns))
+    states = len(np.unique(data[TOPICS.gen3.joint_states].stamp_ns))
     if states == 0 or states - len(common) > max_missing_fraction * states:
         raise AnalysisError(f"{bag}: {states - len(common)} of {states} joint states lack their true external torque")
     tau_hat, wrench = (_on_rows(common, data[topic].stamp_ns, data[topic].values.get(name), width)
-                       for topic, name, width in (("/torque_estimator/external_torque", "effort", 7),
-                                                  ("/torque_estimator/ee_wrench", "wrench", 6)))
+                       for topic, name, width in ((TOPICS.torque_estimator.external_torque, "effort", 7),
+                                                  (TOPICS.torque_estimator.ee_wrench, "wrench", 6)))
 
     def field(topic, name):
         return np.asarray(data[topic].values[name], dtype=float)[rows[topic]]
 
-    js = "/gen3/joint_states"
+    js = TOPICS.gen3.joint_states
     return MotionRecord(t=common / 1e9, q=field(js, "position"), v=field(js, "velocity"),
-                        tau_e=field("/sim/external_torque", "effort"), tau_hat=tau_hat, ee_wrench=wrench,
+                        tau_e=field(TOPICS.sim.external_torque, "effort"), tau_hat=tau_hat, ee_wrench=wrench,
                         estimator_missing=int(np.isnan(tau_hat[:, 0]).sum()))
 
 

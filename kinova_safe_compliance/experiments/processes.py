@@ -19,7 +19,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from kinova_safe_compliance.tools.fastdds import domain_in_use, domain_port_range
+from kinova_safe_compliance.ros_domain import domain_in_use, domain_port_range
 
 __all__ = ["FREE_PORT_RANGE", "ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
 

@@ -19,20 +19,21 @@ from kinova_safe_compliance.bags import read_bag
 from kinova_safe_compliance.contract import load_contract
 from kinova_safe_compliance.estimation import equivalent_wrench
 from kinova_safe_compliance.experiments.analysis import AnalysisError
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["ESTIMATOR_TOPICS", "EstimatorRecord", "align_stamps", "ee_wrenches", "frame_positions",
            "load_estimator_record"]
 
 #: What the estimator experiments record: inputs, outputs and the simulation's ground truth.
 ESTIMATOR_TOPICS = (
-    "/gen3/joint_states",                 # q [rad], q̇ [rad/s], measured τ [N.m]
-    "/ft_sensor/wrench",                  # the F/T box's reading (noise, untared bias) [N, N.m]
-    "/torque_estimator/residual",         # r (eq. (3)) [N.m]
-    "/torque_estimator/ft_filtered",      # τ_filtered (eq. (6)) [N.m]
-    "/torque_estimator/external_torque",  # τ̂e = r + τ_filtered (eq. (7)) [N.m]
-    "/torque_estimator/ee_wrench",        # (Jᵀ)⁺τ̂e at ft_frame [N, N.m]
-    "/sim/ft_wrench",                     # true wrench on the robot at ft_frame [N, N.m]
-    "/sim/external_torque",               # true τe [N.m]
+    TOPICS.gen3.joint_states,                 # q [rad], q̇ [rad/s], measured τ [N.m]
+    TOPICS.ft_sensor.wrench,                  # the F/T box's reading (noise, untared bias) [N, N.m]
+    TOPICS.torque_estimator.residual,         # r (eq. (3)) [N.m]
+    TOPICS.torque_estimator.ft_filtered,      # τ_filtered (eq. (6)) [N.m]
+    TOPICS.torque_estimator.external_torque,  # τ̂e = r + τ_filtered (eq. (7)) [N.m]
+    TOPICS.torque_estimator.ee_wrench,        # (Jᵀ)⁺τ̂e at ft_frame [N, N.m]
+    TOPICS.sim.ft_wrench,                     # true wrench on the robot at ft_frame [N, N.m]
+    TOPICS.sim.external_torque,               # true τe [N.m]
 )
 _STAMP_QUANTUM_NS = 1_000  # stamps from RDT sequence numbers may differ by a few ns: match to 1 µs
 
@@ -98,7 +99,7 @@ def load_estimator_record(bag: Path, max_missing_fraction: float = 0.01) -> Esti
     types = {topic: contract.topic(topic)["type"] for topic in ESTIMATOR_TOPICS}
     data = read_bag(bag, ESTIMATOR_TOPICS, types)
     common, rows = align_stamps({topic: data[topic].stamp_ns for topic in ESTIMATOR_TOPICS})
-    states = len(np.unique(data["/gen3/joint_states"].stamp_ns))
+    states = len(np.unique(data[TOPICS.gen3.joint_states].stamp_ns))
     missing = states - len(common)
     if states == 0 or missing > max_missing_fraction * states:
         raise AnalysisError(f"{bag}: {missing} of {states} joint-state samples miss a stamp on "
@@ -107,15 +108,15 @@ def load_estimator_record(bag: Path, max_missing_fraction: float = 0.01) -> Esti
     def field(topic, name):
         return np.asarray(data[topic].values[name], dtype=float)[rows[topic]]
 
-    js = "/gen3/joint_states"
+    js = TOPICS.gen3.joint_states
     return EstimatorRecord(
         t=common / 1e9, q=field(js, "position"), v=field(js, "velocity"),
-        r=field("/torque_estimator/residual", "effort"),
-        tau_filtered=field("/torque_estimator/ft_filtered", "effort"),
-        tau_hat=field("/torque_estimator/external_torque", "effort"),
-        ee_wrench=field("/torque_estimator/ee_wrench", "wrench"),
-        sensor=field("/ft_sensor/wrench", "wrench"), truth=field("/sim/ft_wrench", "wrench"),
-        tau_e=field("/sim/external_torque", "effort"), missing=int(missing))
+        r=field(TOPICS.torque_estimator.residual, "effort"),
+        tau_filtered=field(TOPICS.torque_estimator.ft_filtered, "effort"),
+        tau_hat=field(TOPICS.torque_estimator.external_torque, "effort"),
+        ee_wrench=field(TOPICS.torque_estimator.ee_wrench, "wrench"),
+        sensor=field(TOPICS.ft_sensor.wrench, "wrench"), truth=field(TOPICS.sim.ft_wrench, "wrench"),
+        tau_e=field(TOPICS.sim.external_torque, "effort"), missing=int(missing))
 
 
 def ee_wrenches(dynamics, q, v, torques: dict, frame: str = "ft_frame") -> dict:

@@ -34,6 +34,7 @@ import yaml
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.experiments.exactness import lockstep_problems
 from kinova_safe_compliance.experiments.processes import ManagedProcess, RosEnvironment, free_udp_port
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["Trial", "TrialError", "TrialResult", "TrialRunner", "format_parameter"]
 
@@ -180,8 +181,8 @@ class TrialRunner:
         # start gate means state 0 is only published once the recorder listens too.
         # Likewise of /ft_sensor/wrench: the wrench publisher's stream (and so the driver's gate,
         # which waits for it) only starts once the recorder listens there too.
-        listeners = _LISTENERS + ("/gen3/joint_states" in trial.topics)
-        wrench_listeners = _WRENCH_LISTENERS + ("/ft_sensor/wrench" in trial.topics)
+        listeners = _LISTENERS + (TOPICS.gen3.joint_states in trial.topics)
+        wrench_listeners = _WRENCH_LISTENERS + (TOPICS.ft_sensor.wrench in trial.topics)
         fixed = {"gen3_driver": {"scenario_file": str(scenario), "ft_box.port": port,
                                  "lockstep_min_subscribers": listeners},
                  "wrench_publisher": {"sensor_port": port, "min_subscribers": wrench_listeners}}
@@ -191,7 +192,7 @@ class TrialRunner:
         return merged
 
     def _recorder_args(self, trial: Trial, bag: Path) -> list[str]:
-        topics = [*trial.topics, *(() if "/diagnostics" in trial.topics else ("/diagnostics",))]
+        topics = [*trial.topics, *(() if TOPICS.diagnostics in trial.topics else (TOPICS.diagnostics,))]
         return [self.python, "-m", "kinova_safe_compliance.tools.bag_record", "-o", str(bag), "--topics", *topics]
 
     def _bringup_args(self, parameters: dict) -> list[str]:

@@ -59,15 +59,16 @@ from kinova_safe_compliance.nodes.common import (
     run_node,
 )
 from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
-from kinova_safe_compliance.nodes.common.wrench import WrenchDecodeError, WrenchIO, WrenchValueError
+from kinova_safe_compliance.wire import WrenchDecodeError, WrenchIO, WrenchValueError
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["Counters", "TorqueEstimatorNode", "WrenchError", "main"]
 
 NAME = "torque_estimator"
-JOINT_STATES, WRENCH = "/gen3/joint_states", "/ft_sensor/wrench"
-EXTERNAL_TORQUE, RESIDUAL = "/torque_estimator/external_torque", "/torque_estimator/residual"
-FT_FILTERED, EE_WRENCH = "/torque_estimator/ft_filtered", "/torque_estimator/ee_wrench"
-DIAGNOSTICS = "/diagnostics"
+JOINT_STATES, WRENCH = TOPICS.gen3.joint_states, TOPICS.ft_sensor.wrench
+EXTERNAL_TORQUE, RESIDUAL = TOPICS.torque_estimator.external_torque, TOPICS.torque_estimator.residual
+FT_FILTERED, EE_WRENCH = TOPICS.torque_estimator.ft_filtered, TOPICS.torque_estimator.ee_wrench
+DIAGNOSTICS = TOPICS.diagnostics
 
 _NS = 1_000_000_000
 
@@ -137,7 +138,7 @@ class TorqueEstimatorNode(Node):
         # The wrench first: on a wake-up with both, the joint state then finds its wrench.
         self.hot_subscriptions = [
             self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, qos_for(WRENCH), callback_group=group,
-                                     raw=True),  # CDR bytes: nodes.common.joint_state and .wrench
+                                     raw=True),  # CDR bytes: the wire codecs
             self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, qos_for(JOINT_STATES), raw=True,
                                      callback_group=group)]
         period = 1.0 / float(load_contract().topic(DIAGNOSTICS)["rate_hz"])

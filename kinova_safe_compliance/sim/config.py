@@ -147,9 +147,9 @@ class KortexConfig:
     stop, far too long for a joint left under its last torque (2 s of it drifted joint 2 by
     3.7 deg, issue #15). Franka's FCI, the common reference for 1 kHz torque control, stops
     after 20 missed 1 ms commands in a row (communication_constraints_violation; Polymetis
-    troubleshooting). 20 ms also lets the single late steps of a Python graph through
-    (README: 98.6-99.5 % of the deadlines, late steps one at a time), while an arm under a held
-    gravity torque moves a few hundredths of a degree in that time.
+    troubleshooting). 20 ms also lets the single late steps of a Python graph through (it holds
+    98.6-99.5 % of the deadlines, late steps one at a time: docs/timing.md), while an arm under
+    a held gravity torque moves a few hundredths of a degree in that time.
     """
 
     following_error_deg: float = _p(5.0, 0.1, 10.0, "deg", "FOLLOWING_ERROR threshold (UG85)")

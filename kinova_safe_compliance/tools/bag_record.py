@@ -32,11 +32,10 @@ from pathlib import Path
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, qos_profile
 from kinova_safe_compliance.contract import load_contract, message_type
-from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, remove_unused_ports, with_profile
 
 __all__ = ["BagRecorder", "default_topics", "main"]
@@ -47,6 +46,20 @@ _DEPTH = 10000  # 2.5 s of the four 1 kHz streams: a recorder starved of CPU for
 def default_topics() -> list[str]:
     """Every topic of the contract (the graph's outputs, its inputs and the ground truth)."""
     return list(load_contract().topics)
+
+
+def contract_qos(topic: str, **changes) -> QoSProfile:
+    """The QoS profile the contract gives ``topic``, as rclpy's, with ``changes`` (QoSProfile's
+    keywords) applied: the nodes' ``qos_for``, read here so that the bag tools need no node code.
+
+    Raises:
+        ContractError: if the topic is not in the contract.
+    """
+    profile = load_contract().topic(topic)["qos_profile"]
+    policies = dict(reliability=ReliabilityPolicy.get_from_short_key(profile["reliability"]),
+                    durability=DurabilityPolicy.get_from_short_key(profile["durability"]),
+                    history=HistoryPolicy.get_from_short_key(profile["history"]), depth=int(profile["depth"]))
+    return QoSProfile(**{**policies, **changes})
 
 
 class BagRecorder(Node):
@@ -66,9 +79,7 @@ class BagRecorder(Node):
         for topic in topics:
             entry = contract.topic(topic)
             msgtype, offered = entry["type"], entry["qos_profile"]
-            qos = qos_for(topic)
-            qos = QoSProfile(reliability=qos.reliability, durability=qos.durability,
-                             history=HistoryPolicy.KEEP_LAST, depth=_DEPTH)
+            qos = contract_qos(topic, history=HistoryPolicy.KEEP_LAST, depth=_DEPTH)
             # The publisher's profile goes into metadata.yaml, so `ros2 bag play` offers the same.
             writer.add_topic(topic, msgtype, qos_profile(offered["reliability"], offered["durability"],
                                                          offered["history"], offered["depth"]))

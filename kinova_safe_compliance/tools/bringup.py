@@ -48,9 +48,10 @@ from pathlib import Path
 import yaml
 
 from kinova_safe_compliance.resources import share_dir
+from kinova_safe_compliance.timing_modes import LOCKSTEP_NICE, mode_overrides
 from kinova_safe_compliance.tools.supervision import Action, Supervisor
 
-__all__ = ["GRAPH", "main", "mode_overrides", "parse_overrides"]
+__all__ = ["GRAPH", "main", "parse_overrides"]
 
 #: Node name → class, in start order: the driver comes last so that, in lockstep, its start gate
 #: finds every subscriber (and the wrench publisher's stream) already there.
@@ -60,32 +61,6 @@ GRAPH = {
     "qp_controller": "QpControllerNode",
     "gen3_driver": "Gen3DriverNode",
 }
-_SYNC_TIMEOUT_S = 0.5  # lockstep: how long a node waits for the matching upstream stamp
-# Lockstep nodes yield to normal-priority processes: the graph runs as fast as the CPUs allow, and a
-# bag recorder (best effort) that fell behind lost 8 % of the samples next to one busy process.
-_LOCKSTEP_NICE = 5
-
-
-def mode_overrides(mode: str, nodes=tuple(GRAPH)) -> dict[str, dict]:
-    """Parameters each node gets for ``mode`` (``lockstep`` or ``realtime``) in a graph of ``nodes``."""
-    lockstep = mode == "lockstep"
-    sync = _SYNC_TIMEOUT_S if lockstep else 0.0
-    listeners = sum(name in nodes for name in ("torque_estimator", "qp_controller"))
-    overrides = {
-        "gen3_driver": {"clock_mode": mode, "lockstep_min_subscribers": listeners,
-                        "lockstep_wait_for_ft_client": "wrench_publisher" in nodes},
-        # Lockstep: the first wrench only once the estimator listens (its start gate).
-        "wrench_publisher": {"use_sim_time": False, "stamp_mode": "sequence" if lockstep else "receive_time",
-                             "min_subscribers": int(lockstep and "torque_estimator" in nodes)},
-        "torque_estimator": {"use_sim_time": lockstep, "sync_timeout_s": sync},
-        "qp_controller": {"use_sim_time": lockstep, "sync_timeout_s": sync},
-    }
-    if lockstep:  # nothing to gain from priorities, and they would starve a recorder on 2 cores
-        for values in overrides.values():
-            values["realtime_priority"] = 0
-    return overrides
-
-
 def parse_overrides(items: list[str]) -> dict[str, dict]:
     """``node:name:=value`` strings → {node: {name: value}} (values parsed as YAML)."""
     out: dict[str, dict] = {}
@@ -222,7 +197,7 @@ def _use_transport(transport: str) -> None:
 
 
 def _niceness(args) -> int:
-    return args.nice if args.nice is not None else (_LOCKSTEP_NICE if args.mode == "lockstep" else 0)
+    return args.nice if args.nice is not None else (LOCKSTEP_NICE if args.mode == "lockstep" else 0)
 
 
 class _GraphReporter:
@@ -237,6 +212,7 @@ class _GraphReporter:
 
         from kinova_safe_compliance.nodes.common import qos_for
         from kinova_safe_compliance.nodes.common.inputs import checked_subscription
+        from kinova_safe_compliance.wire.topics import TOPICS
 
         self._supervisor, self._array = supervisor, DiagnosticArray
         self._context = Context()
@@ -244,9 +220,9 @@ class _GraphReporter:
         self._node = rclpy.create_node("bringup", context=self._context)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
-        qos = qos_for("/diagnostics")
-        self._pub = self._node.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        checked_subscription(self._node, DiagnosticArray, "/diagnostics", self._on_diagnostics, qos,
+        qos = qos_for(TOPICS.diagnostics)
+        self._pub = self._node.create_publisher(DiagnosticArray, TOPICS.diagnostics, qos)
+        checked_subscription(self._node, DiagnosticArray, TOPICS.diagnostics, self._on_diagnostics, qos,
                              lambda error: None)  # a malformed array carries no node's status
         self._node.create_timer(1.0, self._publish)
 

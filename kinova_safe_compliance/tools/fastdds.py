@@ -55,9 +55,9 @@ import re
 from pathlib import Path
 
 from kinova_safe_compliance.resources import config_path
+from kinova_safe_compliance.ros_domain import PORT_PREFIX, domain_port_range, mapped_ports
 
-__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "domain_in_use", "domain_port_range", "remove_unused_ports",
-           "with_profile"]
+__all__ = ["BAG_RECORD_PROFILE", "PROFILE_VARIABLES", "SHM_DIR", "remove_unused_ports", "with_profile"]
 
 BAG_RECORD_PROFILE = "fastdds_bag_record.xml"
 #: Where Fast DDS looks for an XML profile file (2.x, what Jazzy ships, reads the first; 3.x the second).
@@ -79,27 +79,7 @@ def with_profile(env: dict, profile: str) -> dict:
 
 
 SHM_DIR = Path("/dev/shm")
-PORT_PREFIX = "fastrtps_port"  # Fast DDS 2.x: the segment of port N is /dev/shm/fastrtps_port<N>
 _PORT_FILE = re.compile(rf"{PORT_PREFIX}(\d+)$")
-
-
-def domain_port_range(domain_id: int) -> range:
-    """The RTPS ports of ``domain_id`` (7400 + 250 d + offset: its multicast and unicast ports)."""
-    base = 7400 + 250 * domain_id
-    return range(base, base + 250)
-
-
-def _mapped_ports(proc_dir: Path) -> set[str]:
-    """Names of the port files some process has mapped (the processes whose maps can be read)."""
-    names: set[str] = set()
-    for maps in proc_dir.glob("[0-9]*/maps"):
-        try:
-            text = maps.read_text()
-        except OSError:  # gone, or not ours to read
-            continue
-        # A "(deleted)" mapping is of an earlier file of that name, not of the one there now.
-        names.update(re.findall(rf"/({PORT_PREFIX}\d+)$", text, re.MULTILINE))
-    return names
 
 
 @contextlib.contextmanager
@@ -132,7 +112,7 @@ def remove_unused_ports(domain_id: int, shm_dir: Path = SHM_DIR, proc_dir: Path 
     Returns:
         the files removed.
     """
-    ports, mapped = domain_port_range(domain_id), _mapped_ports(proc_dir)
+    ports, mapped = domain_port_range(domain_id), mapped_ports(proc_dir)
     removed = []
     for path in sorted(shm_dir.glob(f"{PORT_PREFIX}*")):
         match = _PORT_FILE.match(path.name)
@@ -146,28 +126,3 @@ def remove_unused_ports(domain_id: int, shm_dir: Path = SHM_DIR, proc_dir: Path 
             except FileNotFoundError:  # removed meanwhile
                 continue
     return removed
-
-
-def _bound_udp_ports(proc_dir: Path) -> set[int]:
-    """Local UDP ports some socket of this network namespace is bound to (IPv4 and IPv6)."""
-    ports: set[int] = set()
-    for table in ("net/udp", "net/udp6"):
-        try:
-            lines = (proc_dir / table).read_text().splitlines()[1:]
-        except OSError:
-            continue
-        for line in lines:
-            fields = line.split()
-            if len(fields) > 1:
-                ports.add(int(fields[1].rsplit(":", 1)[1], 16))
-    return ports
-
-
-def domain_in_use(domain_id: int, proc_dir: Path = Path("/proc")) -> bool:
-    """Whether some participant on this host uses ``domain_id``: a UDP socket bound to one of its
-    ports, or a shared-memory port file of it that a process has mapped (a participant on
-    shared memory only binds no UDP port)."""
-    ports = domain_port_range(domain_id)
-    if any(port in ports for port in _bound_udp_ports(proc_dir)):
-        return True
-    return any(int(name[len(PORT_PREFIX):]) in ports for name in _mapped_ports(proc_dir))

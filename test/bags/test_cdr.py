@@ -9,14 +9,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from kinova_safe_compliance.bags import TYPESTORE, BagError
-from kinova_safe_compliance.bags.cdr import (
-    JointStateEncoder,
-    Stamp,
-    WrenchEncoder,
-    decode_batch,
-    decode_joint_state,
-    decode_wrench,
-)
+from kinova_safe_compliance.bags.cdr import JointStateEncoder, WrenchEncoder, decode_joint_state, decode_wrench
+from kinova_safe_compliance.wire import Stamp, decode_batch
 
 NAMES = [f"joint_{i}" for i in range(1, 8)]
 

@@ -7,7 +7,7 @@ import socket
 import pytest
 
 from kinova_safe_compliance.experiments.processes import default_domain_id
-from kinova_safe_compliance.tools.fastdds import domain_in_use, domain_port_range
+from kinova_safe_compliance.ros_domain import domain_in_use, domain_port_range
 
 
 def test_the_callers_domain_is_used_as_given():

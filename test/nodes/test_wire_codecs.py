@@ -12,14 +12,20 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from kinova_safe_compliance.nodes.common import JointStateError, JointStateIO
-from kinova_safe_compliance.nodes.common.joint_state import DecodedJointState
-from kinova_safe_compliance.nodes.common.wrench import DecodedWrench, WrenchDecodeError, WrenchIO, WrenchValueError
+from kinova_safe_compliance.wire import (DecodedJointState, DecodedWrench, JointStateError, JointStateIO,
+                                         WrenchDecodeError, WrenchIO, WrenchValueError, typestore)
 
 FIELDS = ("position", "velocity", "effort")
 STAMP = Time(sec=1_797_000_123, nanosec=456_789)
 IO = JointStateIO()
 LAYOUTS = [dict(zip(FIELDS, present)) for present in itertools.product((False, True), repeat=3)]
+
+
+def _make(stamp, frame_id="", **values) -> JointState:
+    """The rclpy message ``IO.encode`` should write the bytes of."""
+    msg = JointState(name=IO.joints, **{field: array.tolist() for field, array in values.items()})
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    return msg
 
 
 def _values(layout) -> dict:
@@ -38,7 +44,7 @@ def _same(decoded, msg: JointState) -> bool:
 @pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: "+".join(f[0] for f in FIELDS if layout[f]) or "none")
 def test_encoded_joint_state_is_what_rclpy_reads_and_rclpys_bytes_decode_directly(layout, frame_id):
     values = _values(layout)
-    msg = IO.make(STAMP, frame_id, **values)
+    msg = _make(STAMP, frame_id, **values)
     ours = IO.encode(STAMP, frame_id, **values)
     assert _same(deserialize_message(ours, JointState), msg)
     theirs = serialize_message(msg)  # uninitialised padding and trailing slack included
@@ -94,7 +100,7 @@ def test_wrong_lengths_and_non_finite_values_are_caught_after_decoding():
         IO.read(decoded, ("position",))
 
 
-def test_encode_refuses_what_make_refuses():
+def test_encode_refuses_non_finite_values_and_wrong_lengths():
     with pytest.raises(JointStateError, match="refusing to publish effort"):
         IO.encode(STAMP, effort=[0.0, 1.0, np.inf, 0.0, 0.0, 0.0, 0.0])
     with pytest.raises(JointStateError, match="refusing to publish position"):
@@ -129,15 +135,37 @@ def test_wrench_encode_refuses_non_finite_and_short_wrenches():
     assert WrenchIO.decode(io.encode(STAMP, huge)).wrench.force.x == 1e308
 
 
-def test_anything_but_little_endian_cdr_goes_to_rclpy(monkeypatch):
-    from kinova_safe_compliance.nodes.common import inputs
+def test_anything_but_little_endian_cdr_goes_to_rosbags(monkeypatch):
+    from kinova_safe_compliance.wire import joint_state, wrench
 
     calls = []
-    monkeypatch.setattr(inputs, "deserialize_message", lambda raw, kind: calls.append(kind) or "rclpy")
+    fake = lambda raw, kind: calls.append(kind) or "rosbags"  # noqa: E731
+    monkeypatch.setattr(joint_state, "deserialize", fake)
+    monkeypatch.setattr(wrench, "deserialize", fake)
     big_endian = b"\x00\x00\x00\x00" + IO.encode(STAMP, effort=np.zeros(7))[4:]
-    assert IO.decode(big_endian) == "rclpy"
-    assert WrenchIO.decode(b"\x00\x00\x00\x00" + WrenchIO("f").encode(STAMP, (0.0,) * 6)[4:]) == "rclpy"
-    assert calls == [JointState, WrenchStamped]
+    assert IO.decode(big_endian) == "rosbags"
+    assert WrenchIO.decode(b"\x00\x00\x00\x00" + WrenchIO("f").encode(STAMP, (0.0,) * 6)[4:]) == "rosbags"
+    assert calls == ["sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped"]
+
+
+def test_big_endian_cdr_reads_like_the_little_endian_message():
+    values = _values(dict(position=True, velocity=True, effort=True))
+    store = typestore()
+    little = IO.encode(STAMP, "base", **values)
+    big = bytes(store.serialize_cdr(store.deserialize_cdr(little, "sensor_msgs/msg/JointState"),
+                                    "sensor_msgs/msg/JointState", little_endian=False))
+    assert big[:2] == b"\x00\x00"
+    decoded = IO.decode(big)
+    assert not isinstance(decoded, DecodedJointState) and _same(decoded, _make(STAMP, "base", **values))
+    for got, want in zip(IO.read(decoded), values.values()):
+        assert np.array_equal(got, want)
+    wrench = (1.5, -2.0, 3.25, 0.1, -0.2, 0.3)
+    little = WrenchIO("ft_frame").encode(STAMP, wrench)
+    big = bytes(store.serialize_cdr(store.deserialize_cdr(little, "geometry_msgs/msg/WrenchStamped"),
+                                    "geometry_msgs/msg/WrenchStamped", little_endian=False))
+    decoded = WrenchIO.decode(big)
+    f, m = decoded.wrench.force, decoded.wrench.torque
+    assert decoded.header.frame_id == "ft_frame" and (f.x, f.y, f.z, m.x, m.y, m.z) == wrench
 
 
 @pytest.mark.parametrize("raw", [b"", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 37,

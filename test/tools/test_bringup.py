@@ -13,7 +13,8 @@ from sensor_msgs.msg import JointState
 
 from kinova_safe_compliance.experiments.processes import descendants, free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
-from kinova_safe_compliance.tools.bringup import mode_overrides, transport_env
+from kinova_safe_compliance.timing_modes import mode_overrides
+from kinova_safe_compliance.tools.bringup import transport_env
 
 from ..conftest import PYTHON, ros_environment
 
@@ -56,6 +57,7 @@ def test_lockstep_turns_priorities_off_and_realtime_keeps_them(monkeypatch):
     assert "FASTDDS_BUILTIN_TRANSPORTS" not in default
 
 
+@pytest.mark.stress
 @pytest.mark.timeout(120)
 def test_realtime_graph_commands_the_arm_and_stops_cleanly_on_sigint(spawn, rclpy_context):
     proc = spawn(bringup("--mode", "realtime"))
@@ -89,6 +91,7 @@ def _wait_for_graph_up(proc, log, timeout: float = 60.0) -> None:
         time.sleep(0.1)
 
 
+@pytest.mark.stress
 @pytest.mark.timeout(120)
 def test_shared_memory_graph_comes_up_from_a_shell_without_a_discovery_range(spawn, tmp_path):
     # A plain shell has no ROS_AUTOMATIC_DISCOVERY_RANGE: SHM-only participants then never found
@@ -151,6 +154,7 @@ def _graph_status(rclpy_context, predicate, timeout: float = 30.0):
     return found[0] if found else None
 
 
+@pytest.mark.stress
 @pytest.mark.timeout(120)
 def test_a_node_that_dies_is_named_and_the_driver_holds_on(spawn, tmp_path, rclpy_context):
     proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime")
@@ -165,6 +169,7 @@ def test_a_node_that_dies_is_named_and_the_driver_holds_on(spawn, tmp_path, rclp
     assert len(_commands(rclpy_context, proc, 100)) == 100  # the controller still commands the driver
 
 
+@pytest.mark.stress
 @pytest.mark.timeout(120)
 def test_restart_brings_a_dead_node_back(spawn, tmp_path, rclpy_context):
     proc, log = _graph_up(spawn, tmp_path, "--mode", "realtime", "--restart")
@@ -189,6 +194,7 @@ def test_in_lockstep_a_node_that_dies_stops_the_graph(spawn, tmp_path):
     assert not any(os.path.exists(f"/proc/{pid}") for pid in nodes)
 
 
+@pytest.mark.stress
 @pytest.mark.timeout(120)
 def test_composed_graph_runs_in_one_process_and_ends_with_its_duration(spawn, rclpy_context):
     proc = spawn(bringup("--mode", "realtime", "--composed", "--duration", "8"))

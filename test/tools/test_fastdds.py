@@ -12,10 +12,11 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from kinova_safe_compliance.resources import config_path
-from kinova_safe_compliance.tools.fastdds import (BAG_RECORD_PROFILE, PORT_PREFIX, PROFILE_VARIABLES, SHM_DIR,
-                                                  domain_port_range, remove_unused_ports, with_profile)
+from kinova_safe_compliance.ros_domain import PORT_PREFIX, domain_port_range
+from kinova_safe_compliance.tools.fastdds import (BAG_RECORD_PROFILE, PROFILE_VARIABLES, SHM_DIR, remove_unused_ports,
+                                                  with_profile)
 
-from ..conftest import DOMAIN_ID, PYTHON, ros_environment, wait_for_line
+from ..conftest import PYTHON, private_domain_id, ros_environment, wait_for_line
 
 NS = {"dds": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 
@@ -111,11 +112,12 @@ while True:
 """
 
 
+@pytest.mark.stress
 @pytest.mark.slow
 def test_the_recorder_makes_its_port_anew_where_a_killed_process_left_one(spawn, tmp_path):
     """A listener's port that a SIGKILLed talker had open stays behind, and the next participant
     with the listener's index opened it again at its old size: a recorder's port had 512 messages."""
-    domain = DOMAIN_ID + 100  # of this test alone: the session's own participant is not in it
+    domain = private_domain_id()  # of this test alone: the session's own participant is not in it
     env = {**ros_environment(), "ROS_DOMAIN_ID": str(domain)}
     port = SHM_DIR / _port(domain, 11)  # the user-data port of participant index 0
     remove_unused_ports(domain)  # what earlier runs in this domain left

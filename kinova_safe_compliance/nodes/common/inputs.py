@@ -3,8 +3,10 @@
 A subscription's message is deserialised by rclpy before any callback of the node runs, where a
 malformed message (truncated, a sequence length past the end, a string that is not UTF-8) raises
 ``RMWError`` in the executor or is dropped by rmw without a count. So every subscription of the
-nodes is raw (``raw=True``) and decodes here, inside the node's own error handling: bad bytes
-become a rejection counted per cause, and the node goes on.
+nodes is raw (``raw=True``) and decodes inside the node's own error handling: bad bytes become
+a rejection counted per cause, and the node goes on. The 1 kHz JointState and WrenchStamped are
+decoded by the pure codecs of :mod:`kinova_safe_compliance.wire`; every other type here, with
+rclpy's ``deserialize_message``.
 """
 
 from __future__ import annotations

@@ -1,17 +1,17 @@
-"""What the bag tools and the nodes share about the CDR of the 1 kHz messages (no ROS import).
+"""The CDR of the 1 kHz messages: constants, decoded shapes and direct readers (no ROS import).
 
 The shapes a decoded JointState or WrenchStamped takes (named tuples with the message's field
 names, so code reading ``msg.header.stamp.sec`` or ``msg.wrench.force.x`` works on either), the
 CDR constants, and the direct readers of plain little-endian CDR: a WrenchStamped, and any
 JointState checked field by field (bad bytes raise :class:`CdrError`; rclpy's deserialiser would
 also print a line on stderr for some of them, which a flood of bad messages would turn into a
-flood of lines). Who falls back to what for another encapsulation differs: the bag tools to
-rosbags (:mod:`kinova_safe_compliance.bags.cdr`), the nodes to rclpy
-(:mod:`kinova_safe_compliance.nodes.common.inputs`).
+flood of lines). Another encapsulation (big-endian CDR) goes to rosbags' typestore deserialiser,
+:func:`deserialize`, which is pure Python and checks every length against the buffer.
 """
 
 from __future__ import annotations
 
+import functools
 import struct
 from typing import NamedTuple
 
@@ -19,8 +19,8 @@ import numpy as np
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
-__all__ = ["CDR_LE", "CdrError", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32", "Vector3",
-           "Wrench", "cdr_string", "read_joint_state", "read_wrench"]
+__all__ = ["CDR_LE", "CdrError", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32",
+           "Vector3", "Wrench", "cdr_string", "deserialize", "read_joint_state", "read_wrench", "typestore"]
 
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
 U32 = struct.Struct("<I")
@@ -82,6 +82,26 @@ class CdrError(KinovaSafeComplianceError):
     cause = "undecodable"
 
 
+@functools.lru_cache(maxsize=None)
+def typestore():
+    """rosbags' ROS 2 Jazzy typestore, made on first use (a node needs it only for big-endian CDR)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def deserialize(raw: bytes, msgtype: str):
+    """A rosbags message of ``msgtype`` (``pkg/msg/Name``) from CDR bytes of any encapsulation.
+
+    Raises:
+        CdrError: the bytes are not a ``msgtype`` (the deserialiser's error type and text).
+    """
+    try:
+        return typestore().deserialize_cdr(raw, msgtype)
+    except Exception as error:  # noqa: BLE001 - malformed CDR raises several types
+        raise CdrError(f"{type(error).__name__}: {error}") from None
+
+
 def _string(raw: bytes, pos: int) -> tuple[str, int]:
     """A CDR string at ``pos`` (raw offset; 4-aligned in the body as in the raw bytes)."""
     pos += -pos % 4
@@ -113,7 +133,7 @@ def _doubles(raw: bytes, pos: int) -> tuple[np.ndarray, int]:
 
 def read_joint_state(raw: bytes) -> DecodedJointState | None:
     """Any JointState (any names, any array lengths) from plain little-endian CDR bytes, checked
-    field by field; None for another encapsulation (the caller's full deserialiser decides).
+    field by field; None for another encapsulation (for :func:`deserialize`).
 
     Raises:
         CdrError: little-endian bytes that are no JointState (a length past the end, a string
@@ -145,7 +165,7 @@ def read_joint_state(raw: bytes) -> DecodedJointState | None:
 def read_wrench(raw: bytes) -> DecodedWrench | None:
     """A WrenchStamped from plain little-endian CDR bytes, or None for anything else (another
     encapsulation, a bad frame string, a size that is not the message's, up to 8 bytes of
-    slack): the caller's full deserialiser then decides."""
+    slack): the caller decides (see :meth:`~kinova_safe_compliance.wire.wrench.WrenchIO.decode`)."""
     size = len(raw)
     if size < 16 or raw[:2] != CDR_LE[:2]:
         return None

@@ -1,30 +1,27 @@
-"""sensor_msgs/JointState <-> numpy for the contract's joint order, checked and reused.
+"""sensor_msgs/JointState CDR <-> numpy for the contract's joint order, checked and reused.
 
 The 1 kHz topics travel as serialized CDR bytes (``raw=True`` subscriptions, ``publish(bytes)``):
-measured here with Fast DDS shared memory, taking a JointState as a Python message costs ~70 µs
-against ~20 µs raw, and building one ~20 µs. :meth:`JointStateIO.encode` writes the CDR of a
-message with the contract's names directly (zero padding; what ``serialize_message`` gives);
-:meth:`JointStateIO.decode` reads the layout a contract message has (the names compared as one
-byte string, the arrays by offset), any other little-endian JointState field by field
-(:func:`kinova_safe_compliance.cdr.read_joint_state`), and hands another encapsulation to
-rclpy's ``deserialize_message``; :meth:`JointStateIO.read` checks every kind the same. Bytes that
-are no JointState raise :class:`JointStateError` with cause ``undecodable``.
+with Fast DDS shared memory, taking a JointState as a Python message costs ~70 µs against ~20 µs
+raw. :meth:`JointStateIO.encode` writes the CDR of a message with the contract's names directly
+(zero padding; what ``serialize_message`` gives); :meth:`JointStateIO.decode` reads the layout a
+contract message has (the names compared as one byte string, the arrays by offset) and anything
+else with :func:`decode_joint_state`: any little-endian JointState field by field
+(:func:`~kinova_safe_compliance.wire.cdr.read_joint_state`), another encapsulation with rosbags
+(:func:`~kinova_safe_compliance.wire.cdr.deserialize`). :meth:`JointStateIO.read` checks every
+kind the same. Bytes that are no JointState raise :class:`JointStateError` with cause
+``undecodable``. No ROS import: the nodes and the bag tools share this code.
 """
 
 from __future__ import annotations
 
-from array import array as pyarray
-
 import numpy as np
-from sensor_msgs.msg import JointState
 
-from kinova_safe_compliance.cdr import (
-    CDR_LE, STAMP, U32, CdrError, DecodedJointState, Header, Stamp, cdr_string, read_joint_state)
-from kinova_safe_compliance.description import JOINT_NAMES
+from kinova_safe_compliance.contract import load_contract
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
-from kinova_safe_compliance.nodes.common.inputs import deserialize_or_reject
+from kinova_safe_compliance.wire.cdr import (
+    CDR_LE, STAMP, U32, CdrError, DecodedJointState, Header, Stamp, cdr_string, deserialize, read_joint_state)
 
-__all__ = ["DecodedJointState", "Header", "JointStateError", "JointStateIO", "Stamp"]
+__all__ = ["DecodedJointState", "Header", "JointStateError", "JointStateIO", "Stamp", "decode_joint_state"]
 
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
@@ -36,7 +33,22 @@ def _pad(pos: int, alignment: int) -> bytes:
 
 
 class JointStateError(KinovaSafeComplianceError):
-    """A JointState whose names, lengths or values break the contract."""
+    """A JointState whose bytes, names, lengths or values break the contract."""
+
+
+def decode_joint_state(raw: bytes):
+    """Any JointState's CDR bytes: a :class:`DecodedJointState` for little-endian CDR (read field
+    by field), rosbags' message for another encapsulation; both read like the message.
+
+    Raises:
+        JointStateError: (cause ``undecodable``) if the bytes are no JointState at all.
+    """
+    try:
+        decoded = read_joint_state(raw)
+        return decoded if decoded is not None else deserialize(raw, "sensor_msgs/msg/JointState")
+    except CdrError as error:
+        raise JointStateError(f"{len(raw)} bytes are not a sensor_msgs/JointState: {error}",
+                              cause="undecodable") from None
 
 
 class JointStateIO:
@@ -46,9 +58,9 @@ class JointStateIO:
     partial message is a malformed command, not something to guess about.
     """
 
-    def __init__(self, joints: tuple[str, ...] = JOINT_NAMES):
-        self.joints = list(joints)
-        self.n = len(joints)
+    def __init__(self, joints: tuple[str, ...] | None = None):
+        self.joints = list(load_contract().joints if joints is None else joints)
+        self.n = len(self.joints)
         names, pos = U32.pack(self.n), 4
         for joint in self.joints:
             names += _pad(pos, 4)
@@ -60,7 +72,7 @@ class JointStateIO:
         self._names_block = names
         self._layouts = {}
 
-    def read(self, msg: JointState, fields: tuple[str, ...] = ("position", "velocity", "effort")):
+    def read(self, msg, fields: tuple[str, ...] = ("position", "velocity", "effort")):
         """Arrays of the requested fields, in order.
 
         Raises:
@@ -79,29 +91,9 @@ class JointStateIO:
             out.append(array)
         return out
 
-    def make(self, stamp, frame_id: str = "", position=None, velocity=None, effort=None) -> JointState:
-        """A new JointState with the contract's names; None fields stay empty.
-
-        Raises:
-            JointStateError: if a value is non-finite (nothing non-finite is ever published).
-        """
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.header.frame_id = frame_id
-        msg.name = self.joints
-        for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
-            if values is None:
-                continue
-            values = np.asarray(values, dtype=float)
-            if values.shape != (self.n,) or not np.isfinite(values).all():
-                raise JointStateError(f"refusing to publish {field} = {values.tolist()}")
-            # array('d') passes the message's setter without its per-element checks.
-            setattr(msg, field, _as_array(values))
-        return msg
-
     def encode(self, stamp, frame_id: str = "", position=None, velocity=None, effort=None) -> bytes:
-        """The CDR bytes of :meth:`make`'s message (for ``publish(bytes)``); ``stamp`` is anything
-        with ``sec`` and ``nanosec``.
+        """A JointState's CDR bytes with the contract's names (for ``publish(bytes)``); None fields
+        stay empty; ``stamp`` is anything with ``sec`` and ``nanosec``.
 
         Raises:
             JointStateError: if a value is non-finite or a field is not n values.
@@ -126,21 +118,13 @@ class JointStateIO:
     def decode(self, raw: bytes):
         """A received JointState's CDR bytes as a message to :meth:`read`: a
         :class:`DecodedJointState` (directly for a message with the contract's names and arrays
-        empty or n long, else field by field for any little-endian one), or rclpy's own
-        ``deserialize_message`` for another encapsulation.
+        empty or n long), else what :func:`decode_joint_state` gives.
 
         Raises:
             JointStateError: (cause ``undecodable``) if the bytes are no JointState at all.
         """
         decoded = self._read_contract_layout(raw)
-        if decoded is not None:
-            return decoded
-        try:
-            decoded = read_joint_state(raw)
-        except CdrError as error:
-            raise JointStateError(f"{len(raw)} bytes are not a sensor_msgs/JointState: {error}",
-                                  cause="undecodable") from None
-        return decoded if decoded is not None else deserialize_or_reject(raw, JointState, JointStateError)
+        return decoded if decoded is not None else decode_joint_state(raw)
 
     def _read_contract_layout(self, raw: bytes) -> DecodedJointState | None:
         """The direct path of :meth:`decode`; None where the bytes are not laid out like a
@@ -199,9 +183,3 @@ def _layout(names_block: bytes, frame_id: str, present: tuple[bool, bool, bool],
         if has:
             pos += 8 * n
     return (*chunks, b"")
-
-
-def _as_array(values: np.ndarray) -> pyarray:
-    out = pyarray("d")
-    out.frombytes(values.tobytes())
-    return out

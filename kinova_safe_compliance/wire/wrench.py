@@ -1,8 +1,9 @@
 """geometry_msgs/WrenchStamped as CDR bytes, both ways, for the 1 kHz wrench topics.
 
-The same reasoning and rules as :mod:`kinova_safe_compliance.nodes.common.joint_state`: encode
-with zero padding, decode a plain little-endian message directly (other little-endian bytes are
-no WrenchStamped) and hand another encapsulation to rclpy's ``deserialize_message``.
+The same reasoning and rules as :mod:`kinova_safe_compliance.wire.joint_state`: encode with zero
+padding, decode a plain little-endian message directly (other little-endian bytes are no
+WrenchStamped) and hand another encapsulation to rosbags
+(:func:`~kinova_safe_compliance.wire.cdr.deserialize`). No ROS import.
 """
 
 from __future__ import annotations
@@ -10,11 +11,9 @@ from __future__ import annotations
 import math
 import struct
 
-from geometry_msgs.msg import WrenchStamped
-
-from kinova_safe_compliance.cdr import CDR_LE, SIX, STAMP, DecodedWrench, cdr_string, read_wrench
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
-from kinova_safe_compliance.nodes.common.inputs import deserialize_or_reject
+from kinova_safe_compliance.wire.cdr import (CDR_LE, SIX, STAMP, CdrError, DecodedWrench, cdr_string, deserialize,
+                                             read_wrench)
 
 __all__ = ["DecodedWrench", "WrenchDecodeError", "WrenchIO", "WrenchValueError"]
 
@@ -52,8 +51,8 @@ class WrenchIO:
 
     @staticmethod
     def decode(raw: bytes):
-        """A received WrenchStamped's bytes: a :class:`DecodedWrench`, or rclpy's message for
-        anything but plain little-endian CDR.
+        """A received WrenchStamped's bytes: a :class:`DecodedWrench`, or rosbags' message for
+        anything but plain little-endian CDR (both read like the message).
 
         Raises:
             WrenchDecodeError: (cause ``undecodable``) if the bytes are no WrenchStamped at all.
@@ -64,4 +63,8 @@ class WrenchIO:
         if raw[:2] == CDR_LE[:2]:  # plain little endian, yet not a WrenchStamped's layout
             raise WrenchDecodeError(f"{len(raw)} bytes are not a geometry_msgs/WrenchStamped "
                                     "(little-endian CDR of another size or a bad frame_id)", cause="undecodable")
-        return deserialize_or_reject(raw, WrenchStamped, WrenchDecodeError)
+        try:
+            return deserialize(raw, "geometry_msgs/msg/WrenchStamped")
+        except CdrError as error:
+            raise WrenchDecodeError(f"{len(raw)} bytes are not a geometry_msgs/WrenchStamped: {error}",
+                                    cause="undecodable") from None
