@@ -16,6 +16,11 @@ depends on arrival times, so the outputs equal the recorded ``/torque_estimator/
 (their CDR bytes too). A realtime run pairs with "the newest wrench when the joint state arrived",
 which the recorder saw in an order that may differ from the node's by a sample: close, not exact.
 Parameter changes made live during the recording (``ros2 param set``) are not in the bag.
+
+The controller. :class:`ControllerReplay` feeds the bag's joint states and recorded τ̂e the same
+way through :class:`~kinova_safe_compliance.control.pipeline.ControllerPipeline`, the
+``qp_controller`` node's class; on a lockstep bag its commands equal the recorded
+``/gen3/joint_command`` bit for bit, so a change of the controller is checked against recorded runs.
 """
 
 from __future__ import annotations
@@ -54,9 +59,10 @@ from kinova_safe_compliance.estimation.pipeline import (
 )
 from kinova_safe_compliance.estimation.validation import EstimationError, check_dt, check_gain
 
-__all__ = ["ESTIMATOR_INPUTS", "ESTIMATOR_OUTPUTS", "EstimatorReplay", "ReplayResult", "compare_with_recorded",
-           "estimator_fingerprint", "estimator_parameters", "is_lockstep", "read_inputs", "replay_estimator",
-           "write_bag", "write_npz"]
+__all__ = ["COMMAND", "CONTROLLER_INPUTS", "ControllerReplay", "ControllerReplayResult", "ESTIMATOR_INPUTS",
+           "ESTIMATOR_OUTPUTS", "EstimatorReplay", "ReplayResult", "compare_commands", "compare_with_recorded",
+           "controller_parameters", "estimator_fingerprint", "estimator_parameters", "is_lockstep", "read_inputs",
+           "replay_controller", "replay_estimator", "write_bag", "write_npz"]
 
 NODE = "torque_estimator"
 JOINT_STATES, WRENCH = "/gen3/joint_states", "/ft_sensor/wrench"
@@ -75,17 +81,53 @@ def _stamp_ns(stamp) -> int:
 
 # --- parameters -----------------------------------------------------------------------------
 
-def _params_file_values(path: Path) -> dict:
-    """The torque_estimator's values in a ROS params file (``torque_estimator:`` or ``/**:``)."""
+def _params_file_values(path: Path, node: str = NODE) -> dict:
+    """A node's values in a ROS params file (``<node>:`` or ``/**:``)."""
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as error:
         raise BagError(f"cannot read the parameters file {path}: {error}") from None
     values: dict = {}
-    for key in ("/**", NODE, f"/{NODE}"):
+    for key in ("/**", node, f"/{node}"):
         section = data.get(key) if isinstance(data, dict) else None
         if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
-            values.update(section["ros__parameters"])
+            values.update(_flat(section["ros__parameters"]))
+    return values
+
+
+def _flat(values: dict, prefix: str = "") -> dict:
+    """Nested parameters (``tasks: {posture: {gamma: 1.0}}``) as ROS names them (``tasks.posture.gamma``)."""
+    out = {}
+    for key, value in values.items():
+        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return out
+
+
+def _node_parameters(node: str, config, overrides: dict | None) -> dict:
+    """A node's parameters: the contract's defaults, then ``config`` (default: the package's
+    ``config/<node>.yaml``), then ``overrides``; each value checked against the contract."""
+    specs = load_contract().parameters(node)
+    values = {name: spec.default for name, spec in specs.items()}
+    if config is None:
+        from kinova_safe_compliance.resources import ResourceError, config_path
+        try:
+            config = config_path(f"{node}.yaml")
+        except ResourceError:
+            config = None
+    sources = ([(str(config), _params_file_values(Path(config), node))] if config else []) + [("options", overrides or {})]
+    for where, given in sources:
+        for name, value in given.items():
+            if name not in specs:
+                if where != "options" and name == "use_sim_time":
+                    continue
+                raise BagError(f"{where}: {name!r} is not a {node} parameter; "
+                               f"parameters: {', '.join(specs)}")
+            if specs[name].type == "double" and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            reason = specs[name].check(value)
+            if reason is not None:
+                raise BagError(f"{where}: {reason}")
+            values[name] = value
     return values
 
 
@@ -101,28 +143,7 @@ def estimator_parameters(config: str | Path | None = None, overrides: dict | Non
         BagError: an unknown parameter, a value the contract or K_I·dt < 1 rejects, or an
             unreadable file (the message says which).
     """
-    specs = load_contract().parameters(NODE)
-    values = {name: spec.default for name, spec in specs.items()}
-    if config is None:
-        from kinova_safe_compliance.resources import ResourceError, config_path
-        try:
-            config = config_path(f"{NODE}.yaml")
-        except ResourceError:
-            config = None
-    sources = ([(str(config), _params_file_values(Path(config)))] if config else []) + [("options", overrides or {})]
-    for where, given in sources:
-        for name, value in given.items():
-            if name not in specs:
-                if where != "options" and name == "use_sim_time":
-                    continue
-                raise BagError(f"{where}: {name!r} is not a {NODE} parameter; "
-                               f"parameters: {', '.join(specs)}")
-            if specs[name].type == "double" and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            reason = specs[name].check(value)
-            if reason is not None:
-                raise BagError(f"{where}: {reason}")
-            values[name] = value
+    values = _node_parameters(NODE, config, overrides)
     try:
         check_gain(values["residual_gain"], check_dt(values["dt"]))
     except EstimationError as error:
@@ -233,7 +254,7 @@ class EstimatorReplay:
     """
 
     def __init__(self, params: dict, outputs=tuple(ESTIMATOR_OUTPUTS)):
-        from kinova_safe_compliance.nodes.common.joint_state import JointStateError, JointStateIO  # the node's checks
+        from kinova_safe_compliance.wire import JointStateError, JointStateIO  # the node's checks
 
         unknown = set(outputs) - set(ESTIMATOR_OUTPUTS)
         if unknown:
@@ -490,16 +511,21 @@ def estimator_fingerprint(samples: int = 300) -> str:
 
 # --- writing the outputs (staged: nothing half-written looks complete) -----------------------
 
-def write_bag(result: ReplayResult, out: str | Path, storage: str = "mcap", custom_data: dict | None = None) -> Path:
-    """The outputs as a new bag, topics and types as the node's."""
+def write_bag(result: ReplayResult, out: str | Path, storage: str = "mcap", custom_data: dict | None = None,
+              commands: ControllerReplayResult | None = None) -> Path:
+    """The outputs as a new bag, topics and types as the nodes'; ``commands``: the controller's too."""
     writer = BagWriter(out, storage=storage, custom_data=custom_data)
+    types = {**ESTIMATOR_OUTPUTS, COMMAND: "sensor_msgs/msg/JointState"}
+    records = result.records
+    if commands is not None:  # merged by bag timestamp, each node's in its publication order
+        records = sorted(records + [(t, COMMAND, data) for t, data in commands.messages], key=lambda r: r[0])
     try:
         contract = load_contract()
-        for topic, rows in result.messages.items():
+        for topic in list(result.messages) + ([COMMAND] if commands is not None else []):
             profile = contract.topic(topic)["qos_profile"]
-            writer.add_topic(topic, ESTIMATOR_OUTPUTS[topic], qos_profile(
+            writer.add_topic(topic, types[topic], qos_profile(
                 profile["reliability"], profile["durability"], profile["history"], profile["depth"]))
-        for t, topic, data in result.records:  # in the order the node would have published them
+        for t, topic, data in records:  # in the order the node would have published them
             writer.write(topic, t, data)
         return writer.close()
     except BaseException:
@@ -507,8 +533,9 @@ def write_bag(result: ReplayResult, out: str | Path, storage: str = "mcap", cust
         raise
 
 
-def write_npz(result: ReplayResult, out: str | Path) -> Path:
-    """The outputs as arrays (``numpy.load``), written to ``<out>.partial`` then renamed."""
+def write_npz(result: ReplayResult, out: str | Path, commands: ControllerReplayResult | None = None) -> Path:
+    """The outputs as arrays (``numpy.load``), written to ``<out>.partial`` then renamed;
+    ``commands``: the controller's too (``command_stamp_ns``, ``command_position``, ``command_effort``)."""
     out = Path(out)
     if out.exists():
         raise BagError(f"{out} exists already; choose another output path")
@@ -518,6 +545,9 @@ def write_npz(result: ReplayResult, out: str | Path) -> Path:
                                                     "matched")}
     arrays["counters"] = np.array(yaml.safe_dump(result.counters))
     arrays["params"] = np.array(yaml.safe_dump(result.params))
+    if commands is not None:
+        arrays.update(command_stamp_ns=commands.stamp_ns, command_position=commands.position,
+                      command_effort=commands.effort)
     try:
         with open(partial, "wb") as f:
             np.savez(f, **arrays)
@@ -527,3 +557,143 @@ def write_npz(result: ReplayResult, out: str | Path) -> Path:
         raise
     return out
 
+
+
+# --- the controller ---------------------------------------------------------------------------
+
+CONTROLLER = "qp_controller"
+COMMAND = "/gen3/joint_command"
+CONTROLLER_INPUTS = {JOINT_STATES: "sensor_msgs/msg/JointState", EXTERNAL_TORQUE: "sensor_msgs/msg/JointState"}
+
+
+def controller_parameters(config: str | Path | None = None, overrides: dict | None = None) -> dict:
+    """The qp_controller's parameters: the contract's defaults, then ``config`` (default: the
+    package's ``config/qp_controller.yaml``), then ``overrides`` (e.g. ``sync_timeout_s`` as
+    bringup sets it for the run's timing mode).
+
+    Raises:
+        BagError: an unknown parameter, a value the contract rejects, or an unreadable file.
+    """
+    return _node_parameters(CONTROLLER, config, overrides)
+
+
+@dataclasses.dataclass
+class ControllerReplayResult:
+    """The commands the qp_controller would have published, in publication order.
+
+    Attributes:
+        recv_ns: bag timestamp of the message whose arrival released each command [ns].
+        stamp_ns: each command's stamp (its joint state's) [ns]; a repeat appears again.
+        position: (n, 7) q echoed [rad]; effort: (n, 7) τʳ [N.m].
+        messages: the commands as (bag timestamp, CDR bytes).
+        counters: the pipeline's counters at the end; params: the parameters used.
+    """
+
+    recv_ns: np.ndarray
+    stamp_ns: np.ndarray
+    position: np.ndarray
+    effort: np.ndarray
+    messages: list
+    counters: dict
+    params: dict
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+class ControllerReplay:
+    """Feeds a bag's joint states and recorded τ̂e to a
+    :class:`~kinova_safe_compliance.control.pipeline.ControllerPipeline`, the class the
+    qp_controller node runs, decoded and checked with the node's own ``JointStateIO``; the bag's
+    receive times are its clock. τ̂e is the one recorded, so a change of the controller is checked
+    against the run alone, whatever the estimator does.
+
+    Raises:
+        BagError: on a parameter value the controller's core refuses.
+    """
+
+    def __init__(self, params: dict):
+        from kinova_safe_compliance.control import ControlError
+        from kinova_safe_compliance.control.pipeline import ControllerPipeline
+        from kinova_safe_compliance.wire import JointStateError, JointStateIO  # the node's checks
+
+        self.params = dict(params)
+        self._io, self._io_error = JointStateIO(), JointStateError
+        try:
+            self.pipeline = ControllerPipeline(self.params, emit=self._emit)
+        except ControlError as error:
+            raise BagError(f"{CONTROLLER}: {error}") from None
+        self._now_ns = 0
+        self._rows: list[tuple] = []
+
+    def feed(self, topic: str, msgtype: str, timestamp_ns: int, raw: bytes) -> None:
+        """One bag message (an input topic; others are ignored)."""
+        if topic not in CONTROLLER_INPUTS:
+            return
+        self._now_ns, now = timestamp_ns, timestamp_ns / _NS
+        try:
+            msg = self._io.decode(raw)
+            fields = ("position", "velocity") if topic == JOINT_STATES else ("effort",)
+            values = self._io.read(msg, fields)
+        except self._io_error as error:
+            reject = self.pipeline.reject_joint_state if topic == JOINT_STATES else self.pipeline.reject_external_torque
+            reject(error)
+            return
+        stamp = msg.header.stamp
+        if topic == JOINT_STATES:
+            self.pipeline.add_joint_state(_stamp_ns(stamp), *values, now, stamp)
+        else:
+            self.pipeline.add_external_torque(_stamp_ns(stamp), values[0], now)
+
+    def _emit(self, command) -> None:
+        self._rows.append((self._now_ns, command))
+
+    def finish(self) -> ControllerReplayResult:
+        """Tick on what is still held (the bag has ended) and return every command."""
+        self.pipeline.flush()
+        commands = [c for _, c in self._rows]
+        recv = np.array([t for t, _ in self._rows], dtype=np.int64)
+        messages = [(t, self._io.encode(c.stamp, position=c.q, effort=c.effort)) for t, c in self._rows]
+        return ControllerReplayResult(
+            recv, np.array([c.stamp_ns for c in commands], dtype=np.int64),
+            np.array([c.q for c in commands], dtype=float).reshape(-1, 7),
+            np.array([c.effort for c in commands], dtype=float).reshape(-1, 7),
+            messages, dataclasses.asdict(self.pipeline.counters), dict(self.params))
+
+
+def replay_controller(path: str | Path, params: dict, messages: list | None = None) -> ControllerReplayResult:
+    """Run a bag's joint states and recorded τ̂e through the controller (see :class:`ControllerReplay`);
+    in header-stamp order when ``sync_timeout_s > 0`` (lockstep pairs by stamp).
+
+    Raises:
+        BagError: a missing or corrupt bag, no joint states or no τ̂e, a topic of the wrong type.
+    """
+    if messages is None:
+        messages = list(iter_messages(path, list(CONTROLLER_INPUTS), CONTROLLER_INPUTS))
+    if params["sync_timeout_s"] > 0.0:
+        messages = in_stamp_order(messages)
+    replay = ControllerReplay(params)
+    for message in messages:
+        replay.feed(*message)
+    return replay.finish()
+
+
+def compare_commands(path: str | Path, result: ControllerReplayResult) -> dict:
+    """Replayed commands against the bag's recorded ``/gen3/joint_command``, matched by stamp
+    (every field equal, the doubles bit for bit); the same report as :func:`compare_with_recorded`,
+    empty if the bag recorded no commands."""
+    if COMMAND not in bag_topics(path):
+        return {}
+    recorded = {}
+    for topic, msgtype, _, raw in iter_messages(path, [COMMAND], {COMMAND: "sensor_msgs/msg/JointState"}):
+        stamp, rest, values = _fields(msgtype, raw, topic)
+        recorded.setdefault(stamp, set()).add((rest, values.tobytes()))
+    replayed = {}
+    for stamp_ns, q, effort in zip(result.stamp_ns.tolist(), result.position, result.effort):
+        replayed.setdefault(stamp_ns, set()).add(np.concatenate([q, effort]).tobytes())
+    both = set(recorded) & set(replayed)
+    identical = sum({b for _, b in recorded[s]} == replayed[s] for s in both)
+    diff = max((float(np.max(np.abs(np.frombuffer(a, dtype=float) - np.frombuffer(b, dtype=float))))
+                for s in both for _, a in recorded[s] for b in replayed[s]), default=0.0)
+    return {COMMAND: {"recorded": len(recorded), "replayed": len(replayed), "identical": identical,
+                      "missing": len(set(recorded) - set(replayed)), "max_abs_diff": diff}}

@@ -29,10 +29,8 @@ import time
 import numpy as np
 import yaml
 
-from kinova_safe_compliance.control import (
-    ControlState, EePoseTask, JointLimitDamper, NoSolutionFound, PostureTask, QPSolver,
-    TorqueLimit, VelocityLimit, build_qp, compute_torque, fallback_torque,
-)
+from kinova_safe_compliance.control import NoSolutionFound, build_qp, compute_torque, fallback_torque
+from kinova_safe_compliance.control.pipeline import from_parameters
 from kinova_safe_compliance.dynamics import Gen3Dynamics
 from kinova_safe_compliance.estimation import ExternalTorqueEstimator
 from kinova_safe_compliance.resources import config_path
@@ -51,38 +49,25 @@ def node_parameters(node: str) -> dict:
     return flatten(yaml.safe_load(text)[node]["ros__parameters"])
 
 
-def _gain(value: float):
-    return None if value == 0.0 else value  # the parameter's 0 means the core's default 1/dt
-
-
 class _Controller:
-    """The qp_controller node's core per tick, with its parameters and the pose held."""
+    """The qp_controller node's core per tick (:func:`from_parameters`), with the pose held."""
 
     def __init__(self, p: dict, dynamics: Gen3Dynamics, q, v, solver: str):
-        self.state = ControlState(dynamics, dt=p["dt"], use_external_torque=p["use_external_torque"])
+        self.core = from_parameters({**p, "qp_solver": solver}, dynamics)
+        self.state = self.core.state
         self.state.update(q, v)
-        t, c = "tasks.", "constraints."
-        self.pose = EePoseTask(p[t + "ee_pose.frame"], p[t + "ee_pose.weight"], p[t + "ee_pose.stiffness"],
-                               p[t + "ee_pose.damping"], p[t + "ee_pose.gamma"])
-        self.posture = PostureTask(p[t + "posture.weight"], p[t + "posture.stiffness"],
-                                   p[t + "posture.damping"], p[t + "posture.gamma"])
-        self.pose.set_target_from_state(self.state)
-        self.posture.set_target_from_state(self.state)
-        self.tasks = (self.pose, self.posture)
-        self.constraints = (
-            TorqueLimit(p[c + "torque_limit.fraction"]),
-            VelocityLimit(p[c + "velocity_limit.fraction"], _gain(p[c + "velocity_limit.gain"])),
-            JointLimitDamper(p[c + "joint_limit.d_i"], p[c + "joint_limit.d_s"], p[c + "joint_limit.xi_off"],
-                             _gain(p[c + "joint_limit.gain"])))
+        self.core.pose.set_target_from_state(self.state)
+        self.core.posture.set_target_from_state(self.state)
+        self.constraints = tuple(self.core.constraints.values())
         self.damping = p["fallback.damping"]
-        self.solver = QPSolver(solver=solver)
         self.fallbacks = 0
 
     def tick(self, q, v, tau_ext) -> np.ndarray:
         """τʳ [N.m] for this joint state and τ̂e (eq. (10)), or the fallback torque."""
         self.state.update(q, v, tau_ext)
         try:
-            return compute_torque(self.state, self.solver.solve(build_qp(self.state, self.tasks, self.constraints)))
+            problem = build_qp(self.state, self.core.tasks, self.constraints)
+            return compute_torque(self.state, self.core.solver.solve(problem))
         except NoSolutionFound:
             self.fallbacks += 1
             return fallback_torque(self.state, self.damping)

@@ -2,7 +2,9 @@
 
 Per tick: :meth:`ControlState.update` (one dynamics computation, τ̂e, q̈ᵉ), :func:`build_qp` over
 the tasks and constraints (eq. (24)), :meth:`QPSolver.solve` → q̈ʳ, :func:`compute_torque` → τʳ
-(eq. (10)); on :class:`NoSolutionFound`, :func:`fallback_torque`.
+(eq. (10)); on :class:`NoSolutionFound`, :func:`fallback_torque`. :class:`ControllerPipeline`
+takes the qp_controller node's per-sample decisions around them (pairing with τ̂e, γ ramps,
+restarts, parameters), and :func:`from_parameters` builds the core from the node's parameters.
 """
 
 from kinova_safe_compliance.control.constraints import (
@@ -23,6 +25,7 @@ from kinova_safe_compliance.control.exceptions import (
 )
 from kinova_safe_compliance.control.fallback import DEFAULT_FALLBACK_DAMPING, fallback_torque
 from kinova_safe_compliance.control.gamma import GammaRamp
+from kinova_safe_compliance.control.pipeline import ControllerCore, ControllerPipeline, from_parameters
 from kinova_safe_compliance.control.qp import (
     QPProblem,
     QPSolver,
@@ -38,6 +41,8 @@ __all__ = [
     "ConstraintDefinitionError",
     "ControlError",
     "ControlState",
+    "ControllerCore",
+    "ControllerPipeline",
     "DEFAULT_FALLBACK_DAMPING",
     "EePoseTask",
     "GammaRamp",
@@ -59,4 +64,5 @@ __all__ = [
     "build_qp",
     "compute_torque",
     "fallback_torque",
+    "from_parameters",
 ]

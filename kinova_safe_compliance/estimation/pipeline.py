@@ -12,7 +12,8 @@ docstring):
   caller passes as ``now``), when a newer wrench shows that the matching one was skipped, when the
   wrench stream is stale, or when more than :data:`MAX_PENDING` joint states are held. The last
   :data:`WRENCH_BUFFER` wrenches are kept by stamp, so a wrench may come first. Joint states are
-  processed strictly in arrival order.
+  processed strictly in arrival order. The rule is
+  :class:`~kinova_safe_compliance.stamp_pairing.StampPairing`, shared with the controller's pipeline.
 * Wrench staleness on stamps: joint-state stamp − newest wrench stamp > ``wrench_timeout_s``
   switches the core's sensor input off (residual only); the core re-bases when wrenches return.
 * A stamp gap above ``joint_state_timeout_s`` (either way) restarts the core; a stamp not after
@@ -25,7 +26,6 @@ clock, a replay the bag's receive times (and ``inf`` at the end of the bag).
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 from typing import Callable, NamedTuple
@@ -38,6 +38,7 @@ from kinova_safe_compliance.estimation.estimator import EstimatorOutput, Externa
 from kinova_safe_compliance.estimation.sensor_torque import equivalent_wrench
 from kinova_safe_compliance.estimation.validation import EstimationError
 from kinova_safe_compliance.rejections import RejectionCounts
+from kinova_safe_compliance.stamp_pairing import StampPairing
 
 __all__ = ["Counters", "EstimatorPipeline", "MATCH_TOLERANCE_NS", "MAX_PENDING", "Processed", "Sample",
            "WRENCH_BUFFER", "WrenchError", "check_wrench"]
@@ -159,10 +160,8 @@ class EstimatorPipeline:
         self._on_applied = on_applied or (lambda changes: None)
         self.counters = Counters()
         self.rejections = RejectionCounts()
-        self._wrenches: collections.OrderedDict[int, np.ndarray] = collections.OrderedDict()
-        self._newest: tuple[int, np.ndarray] | None = None  # (stamp_ns, wrench) last received
-        self._pending: collections.deque[Sample] = collections.deque()
-        self._first_ns = self._last_received_ns = self._last_processed_ns = None
+        self._pairing = StampPairing(tolerance_ns=MATCH_TOLERANCE_NS, buffer=WRENCH_BUFFER, max_pending=MAX_PENDING)
+        self._last_received_ns = self._last_processed_ns = None
         self.last_joint_state_arrival: float | None = None
         self.wrench_stale = False
         self.sensor_used = False
@@ -172,7 +171,7 @@ class EstimatorPipeline:
     @property
     def pending(self) -> int:
         """Joint states held for their wrench."""
-        return len(self._pending)
+        return len(self._pairing)
 
     def reject_joint_state(self, reason, cause: str | None = None) -> None:
         """Count (per cause, :attr:`rejections`) and log a joint state the caller found malformed;
@@ -193,11 +192,9 @@ class EstimatorPipeline:
             self.reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)", "stamp")
             return False
         self._last_received_ns = stamp_ns
-        if self._first_ns is None:
-            self._first_ns = stamp_ns
         self.counters.joint_states += 1
         self.last_joint_state_arrival = now
-        self._pending.append(Sample(stamp, stamp_ns, q, v, tau, now))
+        self._pairing.hold(Sample(stamp, stamp_ns, q, v, tau, now))
         self.drain(now)
         return True
 
@@ -210,64 +207,37 @@ class EstimatorPipeline:
     def add_wrench(self, stamp_ns: int, wrench: np.ndarray, now: float) -> None:
         """Keep a valid wrench (from :func:`check_wrench`) and process what may go."""
         self.counters.wrenches += 1
-        self._newest = (stamp_ns, wrench)
-        self._wrenches[stamp_ns] = wrench
-        if len(self._wrenches) > WRENCH_BUFFER:
-            self._wrenches.popitem(last=False)
+        self._pairing.add_input(stamp_ns, wrench)
         self.drain(now)
 
     # --- pairing and processing -------------------------------------------------------------
 
     def drain(self, now: float) -> None:
         """Process held joint states, oldest first, as soon as each may go."""
-        while self._pending:
-            sample = self._pending[0]
-            matched = self._match(sample.stamp_ns)
-            if matched is None and self._should_wait(sample, now):
-                break
-            self._pending.popleft()
-            self._process(sample, matched)
+        # The rules are read again per sample: a processed one may have changed them.
+        while (ready := self._pairing.pop_ready(now, self._sync_timeout(), self.applied["wrench_timeout_s"])):
+            self._process(*ready)
 
     def flush(self) -> None:
         """Process every held joint state now (the end of a bag: nothing more will come)."""
         self.drain(math.inf)
 
-    def _should_wait(self, sample: Sample, now: float) -> bool:
-        timeout = self.applied["sync_timeout_s"]
-        if timeout <= 0.0 or not self.applied["use_ft_sensor"] or len(self._pending) > MAX_PENDING:
-            return False
-        if self._is_wrench_stale(sample.stamp_ns):
-            return False  # the stream is down: waiting would only add latency
-        if self._newest is not None and self._newest[0] > sample.stamp_ns + MATCH_TOLERANCE_NS:
-            return False  # a later wrench came first: the matching one was skipped
-        return now - sample.arrival < timeout
-
-    def _match(self, stamp_ns: int) -> tuple[int, np.ndarray] | None:
-        """The kept (stamp, wrench) stamped like ``stamp_ns``, if any (newest first, as they arrived)."""
-        for wrench_ns in reversed(self._wrenches):
-            if abs(wrench_ns - stamp_ns) <= MATCH_TOLERANCE_NS:
-                return wrench_ns, self._wrenches[wrench_ns]
-            if wrench_ns < stamp_ns - MATCH_TOLERANCE_NS:
-                return None  # older ones can only be older still
-        return None
-
-    def _is_wrench_stale(self, stamp_ns: int) -> bool:
-        # Before any wrench, count from the first joint state: the sensor is expected from then on.
-        reference = self._newest[0] if self._newest is not None else self._first_ns
-        return stamp_ns - reference > self.applied["wrench_timeout_s"] * NS
+    def _sync_timeout(self) -> float:
+        """How long a joint state waits for its wrench [s]: 0 (no wait) without the sensor."""
+        return self.applied["sync_timeout_s"] if self.applied["use_ft_sensor"] else 0.0
 
     def _process(self, sample: Sample, matched: tuple[int, np.ndarray] | None) -> None:
         self._apply_changes()
         self._restart_on_gap(sample.stamp_ns)
         self._last_processed_ns = sample.stamp_ns
         use_ft = self.applied["use_ft_sensor"]
-        self.wrench_stale = self._is_wrench_stale(sample.stamp_ns)
+        self.wrench_stale = self._pairing.is_stale(sample.stamp_ns, self.applied["wrench_timeout_s"])
         if use_ft and self.applied["sync_timeout_s"] > 0.0:
             if matched is not None:
                 self.counters.sync_matched += 1
             else:
                 self.counters.sync_missed += 1
-        chosen = matched if matched is not None else self._newest
+        chosen = matched if matched is not None else self._pairing.newest
         use_ft = use_ft and not self.wrench_stale
         self.estimator.use_ft_sensor = use_ft  # bumpless both ways, in the core
         fused = use_ft and chosen is not None

@@ -6,8 +6,12 @@ class, :class:`~kinova_safe_compliance.estimation.pipeline.EstimatorPipeline`, a
 parameters: ``config/torque_estimator.yaml``, ``--config``, ``-p name:=value``), without DDS,
 and writes what the node would publish — ``/torque_estimator/{external_torque, residual,
 ft_filtered, ee_wrench}`` — as a new bag, or as arrays when OUT ends in ``.npz``. For a lockstep
-bag the outputs equal the recorded ones bit for bit (``--compare`` checks it). Outputs are staged
-in ``OUT.partial`` and renamed when complete.
+bag the outputs equal the recorded ones bit for bit (``--compare`` checks it). With ``--controller``
+the bag's joint states and recorded τ̂e also go through the qp_controller's
+:class:`~kinova_safe_compliance.control.pipeline.ControllerPipeline` (its parameters:
+``config/qp_controller.yaml``, ``--controller-config``, ``--controller-param``), and its
+``/gen3/joint_command`` is written too: for a lockstep bag, every recorded command bit for bit.
+Outputs are staged in ``OUT.partial`` and renamed when complete.
 
 ``bag_replay online BAG`` publishes the bag's topics (raw CDR, no re-encoding) at the recorded
 timing, ``--rate`` times faster, or ``--fast``, with ``/clock``: the bag's own when it has one,
@@ -42,6 +46,7 @@ from kinova_safe_compliance.bags import (
     in_stamp_order,
     iter_messages,
 )
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["build_parser", "main"]
 
@@ -61,21 +66,8 @@ def _parse_params(items: list[str]) -> dict:
 # --- offline --------------------------------------------------------------------------------
 
 def _offline(args) -> int:
-    from kinova_safe_compliance.bags.replay import (
-        compare_with_recorded,
-        estimator_parameters,
-        is_lockstep,
-        read_inputs,
-        replay_estimator,
-        write_bag,
-        write_npz,
-    )
+    from kinova_safe_compliance.bags.replay import estimator_parameters, is_lockstep, read_inputs, replay_estimator
 
-    if args.controller:
-        print("bag_replay: --controller is not available yet: the qp_controller node's per-sample decisions "
-              "(pairing with τ̂e, parameter and γ-ramp application) are not in a pure class the replay can share",
-              file=sys.stderr)
-        return 2
     out = Path(args.output)
     if out.exists():
         raise BagError(f"{out} exists already; choose another output path")
@@ -89,52 +81,114 @@ def _offline(args) -> int:
     mode = args.mode
     if mode == "auto":
         mode = "lockstep" if is_lockstep(args.bag, messages=messages) else "realtime"
-    if "sync_timeout_s" not in overrides:
-        from kinova_safe_compliance.tools.bringup import mode_overrides  # the value bringup gives the node
-        overrides["sync_timeout_s"] = mode_overrides(mode)["torque_estimator"]["sync_timeout_s"]
-    params = estimator_parameters(args.config, overrides)
+    params = estimator_parameters(args.config, {**_mode_parameters(mode, "torque_estimator"), **overrides})
+    commands = _replay_controller(args, mode) if args.controller else None
     start, cpu = time.perf_counter(), time.process_time()
     result = replay_estimator(args.bag, params, outputs=args.outputs, messages=messages)
     elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
-    span = (result.stamp_ns[-1] - result.stamp_ns[0]) / _NS + params["dt"] if len(result) else 0.0
+    _write(args, out, mode, params, result, commands)
+    _print_summary(mode, result, params, elapsed, cpu, time.perf_counter() - total)
+    print(f"bag_replay: wrote {out}", flush=True)
+    return _compare(args, result, commands) if args.compare else 0
+
+
+def _mode_parameters(mode: str, node: str) -> dict:
+    """``sync_timeout_s`` as bringup gives it to ``node`` in ``mode``."""
+    from kinova_safe_compliance.timing_modes import mode_overrides
+
+    return {"sync_timeout_s": mode_overrides(mode)[node]["sync_timeout_s"]}
+
+
+def _replay_controller(args, mode: str):
+    from kinova_safe_compliance.bags.replay import controller_parameters, replay_controller
+
+    params = controller_parameters(args.controller_config,
+                                   {**_mode_parameters(mode, "qp_controller"), **_parse_params(args.controller_param)})
+    start = time.perf_counter()
+    commands = replay_controller(args.bag, params)
+    c = commands.counters
+    print(f"bag_replay: controller: {c['joint_states']} joint states and {c['external_torques']} tau_hat_e -> "
+          f"{c['commands']} commands ({c['sync_matched']} paired by stamp, {c['sync_missed']} not, "
+          f"{c['fallbacks']} fallbacks, {c['repeats']} repeats) in {time.perf_counter() - start:.2f} s", flush=True)
+    return commands
+
+
+def _write(args, out: Path, mode: str, params: dict, result, commands) -> None:
+    from kinova_safe_compliance.bags.replay import write_bag, write_npz
+
     if out.suffix == ".npz":
-        write_npz(result, out)
+        write_npz(result, out, commands=commands)
     else:
-        write_bag(result, out, storage=args.storage,
+        write_bag(result, out, storage=args.storage, commands=commands,
                   custom_data={"made_by": f"bag_replay offline {args.bag}", "mode": mode,
                                **{f"param.{k}": repr(v) for k, v in params.items()}})
-    total = time.perf_counter() - total
+
+
+def _print_summary(mode: str, result, params: dict, elapsed: float, cpu: float, total: float) -> None:
+    span = (result.stamp_ns[-1] - result.stamp_ns[0]) / _NS + params["dt"] if len(result) else 0.0
     c = result.counters
     print(f"bag_replay: {mode} bag, {c['joint_states']} joint states and {c['wrenches']} wrenches "
           f"-> {len(result)} estimates ({c['sync_matched']} paired by stamp, {c['sync_missed']} not, "
           f"{c['joint_states_rejected']} joint states rejected) in {elapsed:.2f} s ({cpu:.2f} s CPU): "
           f"{span / max(elapsed, 1e-9):.1f}x real time ({span / max(cpu, 1e-9):.1f}x on CPU time); "
           f"{total:.2f} s in all (reading, mode probe, replay, writing): {span / max(total, 1e-9):.1f}x", flush=True)
-    print(f"bag_replay: wrote {out}", flush=True)
-    if args.compare:
-        report = compare_with_recorded(args.bag, result)
-        if not report:
-            print("bag_replay: --compare: the bag has no recorded /torque_estimator outputs", file=sys.stderr)
-            return 3
-        same = True
-        for topic, r in report.items():
-            same &= r["identical"] == r["recorded"] == r["replayed"]
-            print(f"bag_replay: {topic}: {r['identical']} of {r['recorded']} recorded messages bit for bit "
-                  f"({r['replayed']} replayed, {r['missing']} recorded stamps not replayed), "
-                  f"max |difference| {r['max_abs_diff']:.3g}", flush=True)
-        return 0 if same else 3
-    return 0
+
+
+def _compare(args, result, commands) -> int:
+    from kinova_safe_compliance.bags.replay import compare_commands, compare_with_recorded
+
+    report = compare_with_recorded(args.bag, result)
+    if not report:
+        print("bag_replay: --compare: the bag has no recorded /torque_estimator outputs", file=sys.stderr)
+        return 3
+    if commands is not None:
+        report.update(compare_commands(args.bag, commands) or {})
+    same = True
+    for topic, r in report.items():
+        same &= r["identical"] == r["recorded"] == r["replayed"]
+        print(f"bag_replay: {topic}: {r['identical']} of {r['recorded']} recorded messages bit for bit "
+              f"({r['replayed']} replayed, {r['missing']} recorded stamps not replayed), "
+              f"max |difference| {r['max_abs_diff']:.3g}", flush=True)
+    return 0 if same else 3
 
 
 # --- online ---------------------------------------------------------------------------------
 
 def _online(args, ros_args) -> int:
     import rclpy
-    from rclpy.qos import QoSProfile
-    from rosgraph_msgs.msg import Clock
 
-    from kinova_safe_compliance.contract import ContractError, load_contract, message_type
-    from kinova_safe_compliance.nodes.common import qos_for
+    topics, available, synth_clock = _online_topics(args)
+    rate = float("inf") if args.fast else args.rate
+    if not rate > 0:
+        raise BagError(f"--rate must be > 0, got {args.rate}")
+    rclpy.init(args=ros_args)
+    node = rclpy.create_node("bag_replay")
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    counts = dict.fromkeys(topics, 0)
+    try:
+        pubs, clock_pub = _online_publishers(node, args, topics, available, synth_clock, stop)
+        print(f"bag_replay: playing {len(topics)} topics of {args.bag} at "
+              f"{'full speed' if args.fast else f'{rate:g}x'}{', /clock from stamps' if synth_clock else ''}",
+              flush=True)
+        answers = _answers(node, args, available) if args.answered_by else None
+        unanswered = _play(node, args, topics, pubs, clock_pub, rate, answers, counts, stop)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    for topic, count in counts.items():
+        print(f"bag_replay: {topic}: {count} messages published", flush=True)
+    if args.answered_by:
+        print(f"bag_replay: {unanswered} {args.step_topic} samples not answered on {args.answered_by} "
+              f"within {args.answer_timeout:g} s", flush=True)
+    return 0
+
+
+def _online_topics(args) -> tuple[list, dict, bool]:
+    """The topics to play (checked against the bag and the contract), the bag's topics, and
+    whether to publish a /clock made from the header stamps."""
+    from kinova_safe_compliance.contract import load_contract
 
     available = bag_topics(args.bag)
     topics = args.topics or list(available)
@@ -149,84 +203,92 @@ def _online(args, ros_args) -> int:
     wrong = [f"{t} is {available[t][0]}, the contract says {m}" for t, m in expected.items() if available[t][0] != m]
     if wrong:
         raise BagError(f"{args.bag}: {'; '.join(wrong)}")
-    rate = float("inf") if args.fast else args.rate
-    if not rate > 0:
-        raise BagError(f"--rate must be > 0, got {args.rate}")
+    return topics, available, synth_clock
 
-    rclpy.init(args=ros_args)
-    node = rclpy.create_node("bag_replay")
-    stop = []
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
-    counts = dict.fromkeys(topics, 0)
-    try:
-        pubs = {}
-        for topic in topics:
-            try:
-                qos = qos_for(topic)
-            except ContractError:
-                qos = QoSProfile(depth=10)
-            pubs[topic] = node.create_publisher(message_type(available[topic][0]), topic, qos)
-        clock_pub = node.create_publisher(Clock, "/clock", qos_for("/clock")) if synth_clock else None
-        # Discovery: until every publisher has its subscribers (or --wait-timeout), then --delay,
-        # so the first messages are not sent before anyone listens (best-effort topics drop them).
-        deadline = time.monotonic() + args.wait_timeout
-        while (time.monotonic() < deadline and not stop
-               and any(pub.get_subscription_count() < args.subscribers for pub in pubs.values())):
-            rclpy.spin_once(node, timeout_sec=0.01)
-        deadline = time.monotonic() + args.delay
-        while time.monotonic() < deadline and not stop:
-            rclpy.spin_once(node, timeout_sec=0.01)
-        print(f"bag_replay: playing {len(topics)} topics of {args.bag} at "
-              f"{'full speed' if args.fast else f'{rate:g}x'}{', /clock from stamps' if synth_clock else ''}",
-              flush=True)
-        answers, awaited, unanswered = set(), None, 0
-        if args.answered_by:
-            answer_type = message_type(available.get(args.answered_by, (None,))[0] or
-                                       contract.topic(args.answered_by)["type"])
-            node.create_subscription(answer_type, args.answered_by,
-                                     lambda m: answers.add(m.header.stamp.sec * _NS + m.header.stamp.nanosec),
-                                     QoSProfile(depth=1000, reliability=qos_for(args.answered_by).reliability))
-        t0_bag = t0_wall = None
-        clock_ns = -1
-        messages = iter_messages(args.bag, topics)
-        if args.answered_by:
-            messages = in_stamp_order(messages)
-        for topic, msgtype, timestamp, raw in messages:
-            if stop:
-                break
-            if t0_bag is None:
-                t0_bag, t0_wall = timestamp, time.monotonic()
-            if args.answered_by and topic == args.step_topic:
-                # Lockstep playback: the next sample only once the last one was answered.
-                if awaited is not None:
-                    deadline = time.monotonic() + args.answer_timeout
-                    while awaited not in answers and time.monotonic() < deadline and not stop:
-                        rclpy.spin_once(node, timeout_sec=0.001)
-                    unanswered += awaited not in answers
-                awaited = header_stamp_ns(msgtype, raw)
-            elif rate != float("inf"):
-                due = t0_wall + (timestamp - t0_bag) / _NS / rate
-                while (wait := due - time.monotonic()) > 0 and not stop:
-                    time.sleep(min(wait, 0.05))
-            if clock_pub is not None:
-                stamp = header_stamp_ns(msgtype, raw)
-                if stamp is not None and stamp > clock_ns:
-                    clock_ns = stamp
-                    msg = Clock()
-                    msg.clock.sec, msg.clock.nanosec = divmod(stamp, _NS)
-                    clock_pub.publish(msg)
-            pubs[topic].publish(raw)
-            counts[topic] += 1
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
-    for topic, count in counts.items():
-        print(f"bag_replay: {topic}: {count} messages published", flush=True)
-    if args.answered_by:
-        print(f"bag_replay: {unanswered} {args.step_topic} samples not answered on {args.answered_by} "
-              f"within {args.answer_timeout:g} s", flush=True)
-    return 0
+
+def _online_publishers(node, args, topics, available, synth_clock, stop) -> tuple[dict, object]:
+    """One publisher per topic (QoS from the contract) and the /clock one, once discovered."""
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from rosgraph_msgs.msg import Clock
+
+    from kinova_safe_compliance.contract import ContractError, message_type
+    from kinova_safe_compliance.tools.bag_record import contract_qos as qos_for
+
+    pubs = {}
+    for topic in topics:
+        try:
+            qos = qos_for(topic)
+        except ContractError:
+            qos = QoSProfile(depth=10)
+        pubs[topic] = node.create_publisher(message_type(available[topic][0]), topic, qos)
+    clock_pub = node.create_publisher(Clock, "/clock", qos_for("/clock")) if synth_clock else None
+    # Discovery: until every publisher has its subscribers (or --wait-timeout), then --delay,
+    # so the first messages are not sent before anyone listens (best-effort topics drop them).
+    deadline = time.monotonic() + args.wait_timeout
+    while (time.monotonic() < deadline and not stop
+           and any(pub.get_subscription_count() < args.subscribers for pub in pubs.values())):
+        rclpy.spin_once(node, timeout_sec=0.01)
+    deadline = time.monotonic() + args.delay
+    while time.monotonic() < deadline and not stop:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    return pubs, clock_pub
+
+
+def _answers(node, args, available) -> set:
+    """The stamps [ns] seen on ``--answered-by``, filled as the node spins."""
+    from rclpy.qos import QoSProfile
+
+    from kinova_safe_compliance.contract import load_contract, message_type
+    from kinova_safe_compliance.tools.bag_record import contract_qos as qos_for
+
+    answers: set = set()
+    answer_type = message_type(available.get(args.answered_by, (None,))[0] or
+                               load_contract().topic(args.answered_by)["type"])
+    node.create_subscription(answer_type, args.answered_by,
+                             lambda m: answers.add(m.header.stamp.sec * _NS + m.header.stamp.nanosec),
+                             QoSProfile(depth=1000, reliability=qos_for(args.answered_by).reliability))
+    return answers
+
+
+def _play(node, args, topics, pubs, clock_pub, rate, answers, counts, stop) -> int:
+    """Publish the bag's messages at ``rate`` (or each step once the last was answered); returns
+    how many steps were not answered in time."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    t0_bag = t0_wall = awaited = None
+    clock_ns, unanswered = -1, 0
+    messages = iter_messages(args.bag, topics)
+    if answers is not None:
+        messages = in_stamp_order(messages)
+    for topic, msgtype, timestamp, raw in messages:
+        if stop:
+            break
+        if t0_bag is None:
+            t0_bag, t0_wall = timestamp, time.monotonic()
+        if answers is not None and topic == args.step_topic:
+            # Lockstep playback: the next sample only once the last one was answered.
+            if awaited is not None:
+                deadline = time.monotonic() + args.answer_timeout
+                while awaited not in answers and time.monotonic() < deadline and not stop:
+                    rclpy.spin_once(node, timeout_sec=0.001)
+                unanswered += awaited not in answers
+            awaited = header_stamp_ns(msgtype, raw)
+        elif rate != float("inf"):
+            due = t0_wall + (timestamp - t0_bag) / _NS / rate
+            while (wait := due - time.monotonic()) > 0 and not stop:
+                time.sleep(min(wait, 0.05))
+        if clock_pub is not None:
+            stamp = header_stamp_ns(msgtype, raw)
+            if stamp is not None and stamp > clock_ns:
+                clock_ns = stamp
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = divmod(stamp, _NS)
+                clock_pub.publish(msg)
+        pubs[topic].publish(raw)
+        counts[topic] += 1
+    return unanswered
 
 
 # --- command line ---------------------------------------------------------------------------
@@ -243,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="of an output bag")
     off.add_argument("--outputs", nargs="+", default=list(ESTIMATOR_OUTPUTS), choices=list(ESTIMATOR_OUTPUTS),
                      metavar="TOPIC", help="output topics to write (default: all four; without "
-                     "/torque_estimator/ee_wrench its pseudo-inverse is not computed)")
+                     f"{TOPICS.torque_estimator.ee_wrench} its pseudo-inverse is not computed)")
     off.add_argument("--config", type=Path, default=None,
                      help="torque_estimator params file (default: the package's config/torque_estimator.yaml)")
     off.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
@@ -256,7 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--compare", action="store_true",
                      help="compare with the bag's recorded /torque_estimator outputs; exit 3 unless bit for bit")
     off.add_argument("--controller", action="store_true",
-                     help="also replay the QP controller core (not available yet: exits 2)")
+                     help="also replay the qp_controller on the bag's joint states and recorded tau_hat_e and write "
+                          "its commands (with --compare: bit for bit against the recorded /gen3/joint_command)")
+    off.add_argument("--controller-config", type=Path, default=None,
+                     help="qp_controller params file (default: the package's config/qp_controller.yaml)")
+    off.add_argument("--controller-param", action="append", default=[], metavar="NAME:=VALUE",
+                     help="override one qp_controller parameter (repeatable)")
     on = sub.add_parser("online", aliases=["play"], help="publish the bag's topics into a running graph")
     on.add_argument("bag", type=Path)
     on.add_argument("--topics", nargs="+", default=None, help="default: every topic of the bag")
@@ -266,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     speed.add_argument("--answered-by", metavar="TOPIC", default=None,
                        help="lockstep playback, in header-stamp order: publish the next --step-topic sample only once "
                             "TOPIC carried the previous one's stamp (e.g. /torque_estimator/external_torque)")
-    on.add_argument("--step-topic", default="/gen3/joint_states", help="the sample stream of --answered-by")
+    on.add_argument("--step-topic", default=TOPICS.gen3.joint_states, help="the sample stream of --answered-by")
     on.add_argument("--answer-timeout", type=float, default=1.0, help="[s] to wait for each answer")
     on.add_argument("--no-clock", action="store_true", help="publish no /clock")
     on.add_argument("--subscribers", type=int, default=1,

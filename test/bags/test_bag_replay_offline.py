@@ -98,6 +98,7 @@ def test_offline_replay_is_faster_than_real_time(synthetic_bag, tmp_path):
     assert set(lean.messages) == {"/torque_estimator/external_torque"}
 
 
+@pytest.mark.integration  # starts a process
 def test_outputs_as_npz_and_parameters_from_options(synthetic_bag, tmp_path):
     config = tmp_path / "estimator.yaml"
     config.write_text("torque_estimator:\n  ros__parameters:\n    residual_gain: 5.0\n    use_ft_sensor: false\n")
@@ -118,6 +119,7 @@ def test_outputs_as_npz_and_parameters_from_options(synthetic_bag, tmp_path):
     assert not out.with_name(out.name + ".partial").exists()
 
 
+@pytest.mark.integration  # starts a process
 def test_a_lockstep_bag_replays_the_same_whatever_the_recorder_interleaved(synthetic_bag, tmp_path):
     """A recorder back from a pause takes its ready joint states before the ready wrenches (a
     recorded run had 54 in a row): the replay pairs by stamp as the node did."""
@@ -143,6 +145,7 @@ def test_a_lockstep_bag_replays_the_same_whatever_the_recorder_interleaved(synth
             assert a[key].tobytes() == b[key].tobytes(), key
 
 
+@pytest.mark.integration  # starts a process
 def test_invalid_parameters_are_refused_with_one_line(synthetic_bag, tmp_path):
     for args, words in ((["-p", "residual_gain:=0"], "residual_gain"),
                         (["-p", "dt:=0.01", "-p", "residual_gain:=200.0"], "K_I·dt must be < 1"),
@@ -209,6 +212,7 @@ def test_batch_feeding_equals_feeding_one_by_one(bagkit, tmp_path):
     assert a.records == b.records and a.messages == b.messages
 
 
+@pytest.mark.integration  # starts a process
 def test_compare_on_a_bag_without_outputs_says_so(synthetic_bag, tmp_path):
     proc = run(["offline", synthetic_bag, "-o", tmp_path / "out.npz", "--compare"])
     assert proc.returncode == 3, proc.stdout + proc.stderr

@@ -67,6 +67,7 @@ def test_a_lockstep_bag_replayed_into_a_live_estimator_gives_the_recorded_estima
         peer.destroy_node()
 
 
+@pytest.mark.stress
 def test_clock_is_published_from_the_stamps_when_the_bag_has_none(synthetic_bag, spawn, rclpy_context):
     peer = rclpy.create_node("bag_replay_clock_test", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)

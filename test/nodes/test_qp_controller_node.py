@@ -301,10 +301,10 @@ def test_gamma_rejected_with_a_reason_then_ramped_without_a_torque_jump(loop, dy
     assert rig.set_parameter("tasks.posture.gamma", 1.0).successful
     rig.release()
     rig.run_to(k + 100, hold=True)  # ticks k .. k+99 ramped: γ = 100 of 200 steps
-    assert rig.controller._posture.gamma[0] == pytest.approx(0.5, abs=1e-12)
+    assert rig.controller.pipeline.core.posture.gamma[0] == pytest.approx(0.5, abs=1e-12)
     rig.release()
     rig.run_to(k + 300, hold=True)
-    assert rig.controller._posture.gamma[0] == 1.0
+    assert rig.controller.pipeline.core.posture.gamma[0] == 1.0
     # Back to γ = 0 in one tick, to show the jump the ramp avoids.
     assert rig.set_parameter("gamma_ramp_time_s", 0.0).successful
     assert rig.set_parameter("tasks.posture.gamma", 0.0).successful
@@ -628,10 +628,10 @@ def test_parameters_are_validated_with_reasons_and_applied_live(feeder, dyn, rcl
     assert h.set_parameter("use_external_torque", False).successful
     assert h.set_parameter("tasks.ee_pose.stiffness", [100.0] * 3 + [50.0] * 3).successful
     assert h.set_parameter("constraints.torque_limit.fraction", 0.5).successful
-    assert h.controller._pose.stiffness[0] == 400.0
+    assert h.controller.pipeline.core.pose.stiffness[0] == 400.0
     np.testing.assert_allclose(h.step(1, TAU_HAT), g, atol=ATOL)  # "without": τ̂e left out
-    np.testing.assert_array_equal(h.controller._pose.stiffness, [100.0] * 3 + [50.0] * 3)
-    assert h.controller._constraints["torque_limit"].fraction == 0.5
+    np.testing.assert_array_equal(h.controller.pipeline.core.pose.stiffness, [100.0] * 3 + [50.0] * 3)
+    assert h.controller.pipeline.core.constraints["torque_limit"].fraction == 0.5
     assert h.set_parameter("use_external_torque", True).successful
     np.testing.assert_allclose(h.step(2, TAU_HAT), g - TAU_HAT, atol=ATOL)
     with pytest.raises(ValueError, match="must be smaller than constraints.joint_limit.d_i"):

@@ -1,0 +1,537 @@
+"""The QP controller's per-sample decisions, without ROS: pairing, the tick, γ ramps, fallback, restarts.
+
+:class:`ControllerPipeline` is what the ``qp_controller`` node does with each joint state, τ̂e and
+target pose once they are arrays, and nothing else: the node converts messages and publishes,
+``bag_replay`` feeds the same class from a bag, so a replay of a lockstep bag recomputes every
+``/gen3/joint_command`` bit for bit. :func:`from_parameters` builds the core objects from the
+node's parameters, for the pipeline and for the benchmarks. The rules:
+
+* Pairing (:class:`~kinova_safe_compliance.stamp_pairing.StampPairing`, shared with the
+  estimator's pipeline). ``sync_timeout_s = 0`` (realtime): the newest τ̂e is used at once.
+  ``> 0`` (lockstep): a joint state waits for τ̂e of its own stamp (``external_torque_pairing:
+  same``: estimator and controller in series) or of the previous joint state's (``previous``: one
+  step old, as in realtime; the first joint state gets τ̂e = 0). It stops waiting after
+  ``sync_timeout_s`` on the caller's clock, when a later τ̂e came first, when τ̂e is stale, when it
+  is unused (``use_external_torque`` false) or when more than :data:`MAX_PENDING` are held.
+* τ̂e staleness on stamps (joint-state stamp − newest τ̂e stamp > ``external_torque_timeout_s``):
+  a stale τ̂e is taken as 0, so the controller acts like one without an estimator instead of
+  compensating an old force.
+* Joint states stamped not after the previous one are rejected; the same stamp as the last
+  answered one is the lockstep driver asking again: the same command is sent again, no tick. A
+  stamp gap above ``joint_state_timeout_s`` restarts the controller (targets taken from the state
+  are taken again, the damper's ξ and τ̂e from before the gap are forgotten).
+* The tick: :meth:`ControlState.update` with (q, q̇, τ̂e), the queued targets, one γ_k ramp step
+  (:class:`GammaRamp`), :func:`build_qp` (eq. (24)), :meth:`QPSolver.solve` → q̈ʳ,
+  :func:`compute_torque` → τʳ (eq. (10)). A QP without a usable solution, or a non-finite τʳ,
+  gives :func:`fallback_torque` (gravity plus damping, within the limits) for that tick.
+* Parameter changes (``take_changes``) and target poses are applied at the start of the next
+  tick, so a tick never sees half an update.
+
+Time enters only through the ``now`` arguments [s, any monotonic clock]: the node passes
+``time.perf_counter()``, a replay the bag's receive times (and ``inf`` at the end of the bag).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import time
+from typing import Callable, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from kinova_safe_compliance.contract import load_contract
+from kinova_safe_compliance.control.constraints import JointLimitDamper, TorqueLimit, VelocityLimit
+from kinova_safe_compliance.control.exceptions import ControlError, NoSolutionFound
+from kinova_safe_compliance.control.fallback import fallback_torque
+from kinova_safe_compliance.control.gamma import GammaRamp
+from kinova_safe_compliance.control.qp import QPSolver, build_qp, compute_torque
+from kinova_safe_compliance.control.state import ControlState
+from kinova_safe_compliance.control.tasks import EePoseTask, PostureTask
+from kinova_safe_compliance.dynamics import DynamicsError
+from kinova_safe_compliance.rejections import RejectionCounts
+from kinova_safe_compliance.stamp_pairing import NS, StampPairing
+
+__all__ = ["Command", "ControllerCore", "ControllerPipeline", "Counters", "GAMMAS", "MAX_PENDING", "NAME",
+           "Sample", "TAU_BUFFER", "controller_topics", "from_parameters", "pose_matrix", "quaternion_reason"]
+
+NAME = "qp_controller"
+TAU_BUFFER = 64    # τ̂e kept for matching: in lockstep the estimator runs at most a few ahead
+MAX_PENDING = 50   # joint states held for their τ̂e; beyond this the oldest stops waiting
+TICK_WINDOW = 1000  # ticks whose durations are kept (1 s at 1 kHz)
+# A row is counted active when its slack is below this (rows in rad/s² or N.m): ten times OSQP's
+# default absolute tolerance, so rows held by the solver are not missed.
+ACTIVE_SLACK = 1e-3
+QUATERNION_TOLERANCE = 1e-3  # |‖q‖ − 1| accepted (and then normalised) in a target pose
+GAMMAS = ("tasks.ee_pose.gamma", "tasks.posture.gamma")
+_GAINS = ("weight", "stiffness", "damping")
+
+
+def controller_topics() -> dict[str, str]:
+    """The qp_controller's topics by role, from the contract (``msg_conventions/interfaces.yaml``):
+    ``joint_states``, ``external_torque``, ``target_pose`` (inputs), ``command``, ``status``."""
+    topics = load_contract().topics
+
+    def one(publisher: str, subscribed: bool) -> str:
+        (name,) = [t for t, e in topics.items() if e.get("publisher") == publisher
+                   and (NAME in (e.get("subscribers") or [])) == subscribed]
+        return name
+
+    ours = {e["type"]: t for t, e in topics.items() if e.get("publisher") == NAME}
+    return {"joint_states": one("gen3_driver", True), "external_torque": one("torque_estimator", True),
+            "target_pose": one("user", True), "command": ours["sensor_msgs/msg/JointState"],
+            "status": ours["diagnostic_msgs/msg/DiagnosticStatus"]}
+
+
+# --- the core objects, from the node's parameters --------------------------------------------
+
+def _gain(value: float):
+    """λ_v or λ_θ for the core: the parameter's 0 means the core's default 1/dt."""
+    return None if value == 0.0 else value
+
+
+#: Constraint name (parameter prefix ``constraints.<name>.``) → its factory from the parameters.
+CONSTRAINTS = {
+    "torque_limit": lambda v: TorqueLimit(v["constraints.torque_limit.fraction"]),
+    "velocity_limit": lambda v: VelocityLimit(v["constraints.velocity_limit.fraction"],
+                                              _gain(v["constraints.velocity_limit.gain"])),
+    "joint_limit": lambda v: JointLimitDamper(v["constraints.joint_limit.d_i"], v["constraints.joint_limit.d_s"],
+                                              v["constraints.joint_limit.xi_off"],
+                                              _gain(v["constraints.joint_limit.gain"])),
+}
+
+
+def make_ramp(values: dict, target: float, start: float | None = None) -> GammaRamp:
+    """A γ_k ramp over ``gamma_ramp_time_s``: at ``target``, or from ``start`` towards it."""
+    ramp = GammaRamp(target if start is None else start, values["gamma_ramp_time_s"], values["dt"])
+    if start is not None:
+        ramp.set_target(target)
+    return ramp
+
+
+@dataclasses.dataclass
+class ControllerCore:
+    """The controller's core objects, as the node runs them (built by :func:`from_parameters`).
+
+    Attributes:
+        state: the per-tick dynamics and τ̂e.
+        pose, posture: the end-effector pose task and the posture task (no targets set).
+        constraints: torque, velocity and joint limits by name (``torque_limit``, ...).
+        ramps: one :class:`GammaRamp` per γ_k parameter (:data:`GAMMAS`).
+        solver: the QP back-end.
+    """
+
+    state: ControlState
+    pose: EePoseTask
+    posture: PostureTask
+    constraints: dict
+    ramps: dict
+    solver: QPSolver
+
+    @property
+    def tasks(self) -> tuple:
+        return self.pose, self.posture
+
+
+def from_parameters(values: dict, dynamics=None) -> ControllerCore:
+    """The core objects from the qp_controller's parameters (flat dotted names, as declared).
+
+    Args:
+        values: the node's parameters (``config/qp_controller.yaml`` flattened, or the node's own).
+        dynamics: the ``Gen3Dynamics`` of the state; default: the nominal model.
+
+    Raises:
+        ControlError: on a value the core refuses.
+    """
+    state = ControlState(dynamics, dt=values["dt"], use_external_torque=values["use_external_torque"])
+    pose = EePoseTask(frame=values["tasks.ee_pose.frame"], gamma=values[GAMMAS[0]],
+                      **{g: values[f"tasks.ee_pose.{g}"] for g in _GAINS})
+    posture = PostureTask(gamma=values[GAMMAS[1]], nv=state.nv, **{g: values[f"tasks.posture.{g}"] for g in _GAINS})
+    return ControllerCore(state, pose, posture, {prefix: make(values) for prefix, make in CONSTRAINTS.items()},
+                          {name: make_ramp(values, values[name]) for name in GAMMAS},
+                          QPSolver(solver=values["qp_solver"]))
+
+
+def pose_matrix(xyz_quat) -> np.ndarray:
+    """⁰T (4x4) of [x y z qx qy qz qw] (ROS order), the quaternion normalised."""
+    values = np.array(xyz_quat, dtype=float)
+    values[3:] /= np.linalg.norm(values[3:])
+    return pin.XYZQUATToSE3(values).homogeneous
+
+
+def quaternion_reason(name: str, quaternion) -> str | None:
+    """Why a quaternion (qx qy qz qw) is refused as a target, or None: its norm is not 1."""
+    norm = float(np.linalg.norm(quaternion))
+    if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
+        return (f"{name}: the quaternion (qx qy qz qw) must have norm 1 within "
+                f"{QUATERNION_TOLERANCE:g}, got norm {norm:.6g}")
+    return None
+
+
+# --- what flows through ------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Counters:
+    """Message and tick counts since start, reported in diagnostics."""
+
+    joint_states: int = 0            # valid joint states received
+    joint_states_rejected: int = 0   # malformed, non-finite, or stamped before the previous one
+    repeats: int = 0                 # the last answered stamp again: its command re-sent
+    external_torques: int = 0
+    external_torques_rejected: int = 0
+    target_poses: int = 0
+    target_poses_rejected: int = 0
+    commands: int = 0                # ticks that published a command
+    sync_matched: int = 0            # lockstep ticks with the τ̂e of the same stamp
+    sync_missed: int = 0             # lockstep ticks without it (newest τ̂e, or 0 if stale)
+    external_torque_stale: int = 0   # ticks controlled with τ̂e = 0 because it was stale
+    fallbacks: int = 0               # ticks that commanded the fallback torque
+    restarts: int = 0                # controller restarted after a stamp gap
+
+
+class Sample(NamedTuple):
+    """A valid joint state held until its tick."""
+
+    stamp: object         # the caller's stamp object, copied to the command
+    stamp_ns: int
+    q: np.ndarray
+    v: np.ndarray
+    arrival: float        # ``now`` when it arrived [s]
+    pair_ns: int | None   # lockstep: stamp of the τ̂e it waits for (None: none, τ̂e = 0)
+
+
+def _pair_ns(sample: Sample) -> int | None:
+    return sample.pair_ns
+
+
+class Command(NamedTuple):
+    """One ``/gen3/joint_command``: the joint state's stamp, q echoed, τʳ as effort."""
+
+    stamp: object
+    stamp_ns: int
+    q: np.ndarray
+    effort: np.ndarray
+
+
+def _nothing(*_args) -> dict:
+    return {}
+
+
+# --- the pipeline --------------------------------------------------------------------------------
+
+class ControllerPipeline:
+    """τʳ for a stream of joint states and τ̂e, decided as the qp_controller node does.
+
+    Args:
+        params: the node's parameters by name (all of them, as declared); copied.
+        dynamics: the core's ``Gen3Dynamics``; default: the nominal model.
+        take_changes: called at the start of each tick; returns accepted parameter changes
+            {name: value} to apply now (the node's ``ContractParameters.take_changes``).
+        emit: called with each :class:`Command`, in order (a repeat with the same object
+            again); returns False if it could not send it (then it is not the last answered).
+        log: called as ``log(kind, text)`` for ``joint_state_rejected``,
+            ``external_torque_rejected``, ``target_pose_rejected``, ``stale``, ``fallback`` and
+            ``restart``.
+        on_applied: called with the changes just applied (the node re-arms its flush timer).
+        timing: called per tick with (dynamics [µs], QP [µs], arrival to command [µs]).
+        clock: the clock of those durations [s] (the latency is meaningful when ``now`` is on it).
+
+    Raises:
+        ControlError: on a value the core refuses.
+    """
+
+    def __init__(self, params: dict, *, dynamics=None, take_changes: Callable[[], dict] | None = None,
+                 emit: Callable[[Command], object] | None = None, log: Callable[[str, str], None] | None = None,
+                 on_applied: Callable[[dict], None] | None = None,
+                 timing: Callable[[float, float, float], None] | None = None,
+                 clock: Callable[[], float] = time.perf_counter):
+        self.applied = dict(params)
+        self.core = from_parameters(self.applied, dynamics)
+        self._take_changes = take_changes or _nothing
+        self._emit = emit or (lambda command: None)
+        self._log = log or (lambda kind, text: None)
+        self._on_applied = on_applied or (lambda changes: None)
+        self._timing = timing or (lambda *times: None)
+        self._clock = clock
+        self.topics = controller_topics()
+        self.target_frame = load_contract().topic(self.topics["target_pose"])["frame_id"]
+        self.counters = Counters()
+        self.rejections = RejectionCounts()  # per input topic and cause
+        self._pair_same = self.applied["external_torque_pairing"] == "same"
+        self._pairing = StampPairing(buffer=TAU_BUFFER, max_pending=MAX_PENDING, key=_pair_ns)
+        self._last_received_ns = self._last_processed_ns = None
+        self._last_command: Command | None = None
+        self.last_joint_state_arrival: float | None = None
+        self.pose_request = None  # ⁰Tᵒ from the topic, applied at the next tick
+        self.tick: dict = {}  # what the last tick did, for the status
+        self.tick_times_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
+        self.latencies_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
+        # Targets from the parameters now; an empty one is taken from the first joint state.
+        self._set_pose_target(self.applied["tasks.ee_pose.target"])
+        self._set_posture_target(self.applied["tasks.posture.target"])
+
+    @property
+    def pending(self) -> int:
+        """Joint states held for their τ̂e."""
+        return len(self._pairing)
+
+    # --- inputs ------------------------------------------------------------------------------
+
+    def add_joint_state(self, stamp_ns: int, q, v, now: float, stamp=None) -> bool:
+        """A valid joint state (arrays checked by the caller): hold it and tick on what may go.
+
+        Returns:
+            False if it was rejected (a stamp before the previous one: counted and logged).
+        """
+        last = self._last_received_ns
+        if stamp_ns == last:  # the lockstep driver asking again: the same answer, no second tick
+            self.counters.repeats += 1
+            if self._last_command is not None and self._last_command.stamp_ns == stamp_ns:
+                self._emit(self._last_command)
+            return True  # (still waiting for its τ̂e: it will be answered once)
+        if last is not None and 0 < last - stamp_ns <= self.applied["joint_state_timeout_s"] * NS:
+            self.reject_joint_state(f"stamp {stamp_ns} ns is not after the previous one ({last} ns)", "stamp")
+            return False
+        self._last_received_ns = stamp_ns
+        self.counters.joint_states += 1
+        self.last_joint_state_arrival = now
+        pair_ns = stamp_ns if self._pair_same else last
+        self._pairing.hold(Sample(stamp, stamp_ns, q, v, now, pair_ns))
+        self.drain(now)
+        return True
+
+    def reject_joint_state(self, reason, cause: str | None = None) -> None:
+        """Count (per cause) and log a joint state the caller found malformed."""
+        self.counters.joint_states_rejected += 1
+        self.rejections.count(self.topics["joint_states"], cause or getattr(reason, "cause", "invalid"))
+        self._log("joint_state_rejected",
+                  f"rejected joint state ({self.counters.joint_states_rejected} so far): {reason}")
+
+    def add_external_torque(self, stamp_ns: int, tau_ext: np.ndarray, now: float) -> None:
+        """A valid τ̂e [N.m]: keep it by stamp and tick on what may go."""
+        self.counters.external_torques += 1
+        self._pairing.add_input(stamp_ns, tau_ext)
+        self.drain(now)
+
+    def reject_external_torque(self, reason) -> None:
+        """Count (per cause) and log a τ̂e message that did not decode or check."""
+        self.counters.external_torques_rejected += 1
+        self.rejections.count(self.topics["external_torque"], getattr(reason, "cause", "invalid"))
+        self._log("external_torque_rejected",
+                  f"rejected external torque ({self.counters.external_torques_rejected} so far): {reason}")
+
+    def add_target_pose(self, frame_id: str, xyz_quat) -> bool:
+        """A target pose ⁰Tᵒ as [x y z qx qy qz qw] in ``frame_id``, applied at the next tick.
+
+        Returns:
+            False if it was rejected (wrong frame, non-finite, quaternion norm not 1).
+        """
+        values = np.array(xyz_quat, dtype=float)
+        if frame_id != self.target_frame:
+            reason, cause = f"frame_id must be {self.target_frame!r}, got {frame_id!r}", "frame"
+        elif not np.all(np.isfinite(values)):
+            reason, cause = f"non-finite value in {values.tolist()}", "value"
+        else:
+            reason, cause = quaternion_reason(self.topics["target_pose"], values[3:]), "value"
+        if reason is not None:
+            self.reject_target_pose(reason, cause)
+            return False
+        self.counters.target_poses += 1
+        self.pose_request = pose_matrix(values)
+        return True
+
+    def reject_target_pose(self, reason, cause: str) -> None:
+        """Count (per cause) and log a target pose refused."""
+        self.counters.target_poses_rejected += 1
+        self.rejections.count(self.topics["target_pose"], cause)
+        self._log("target_pose_rejected", f"rejected target pose: {reason}")
+
+    # --- pairing -----------------------------------------------------------------------------
+
+    def drain(self, now: float) -> None:
+        """Tick on the held joint states, oldest first, as soon as each may go."""
+        # The rules are read again per sample: a tick may have changed them.
+        while (ready := self._pairing.pop_ready(now, self._sync_timeout(), self.applied["external_torque_timeout_s"])):
+            self._process(*ready)
+
+    def flush(self) -> None:
+        """Tick on every held joint state now (the end of a bag: nothing more will come)."""
+        self.drain(math.inf)
+
+    def _sync_timeout(self) -> float:
+        """How long a joint state waits for its τ̂e [s]: 0 (no wait) when τ̂e is not used."""
+        return self.applied["sync_timeout_s"] if self.core.state.use_external_torque else 0.0
+
+    def _is_tau_stale(self, stamp_ns: int) -> bool:
+        return self._pairing.is_stale(stamp_ns, self.applied["external_torque_timeout_s"])
+
+    def _external_torque(self, sample: Sample, matched: np.ndarray | None) -> np.ndarray:
+        """τ̂e for this tick: the match, else the newest, else (stale or none) zero."""
+        use = self.core.state.use_external_torque
+        if self.applied["sync_timeout_s"] > 0.0 and use:
+            if sample.pair_ns is None:  # the first state, paired with the previous: none yet
+                self.tick["external_torque_stale"] = False
+                return np.zeros(self.core.state.nv)
+            if matched is not None:
+                self.counters.sync_matched += 1
+            else:
+                self.counters.sync_missed += 1
+        newest = self._pairing.newest
+        stale = matched is None and (newest is None or self._is_tau_stale(sample.stamp_ns))
+        self.tick["external_torque_stale"] = stale and use
+        if stale:
+            if use:
+                self.counters.external_torque_stale += 1
+                self._log("stale", "external torque stale: controlling with tau_hat_e = 0")
+            return np.zeros(self.core.state.nv)
+        return matched if matched is not None else newest[1]
+
+    # --- the tick ----------------------------------------------------------------------------
+
+    def _process(self, sample: Sample, matched: tuple | None) -> None:
+        start = self._clock()
+        self._apply_changes()
+        self._restart_on_gap(sample.stamp_ns)
+        self._last_processed_ns = sample.stamp_ns
+        tau_ext = self._external_torque(sample, None if matched is None else matched[1])
+        command = Command(sample.stamp, sample.stamp_ns, sample.q, self._control(sample, tau_ext))
+        if self._emit(command) is False:
+            return
+        self._last_command = command
+        self.counters.commands += 1
+        end = self._clock()
+        self.tick_times_us.append((end - start) * 1e6)
+        self.latencies_us.append((end - sample.arrival) * 1e6)
+        self._timing(self.tick.get("dynamics_time_us", math.nan), self.tick.get("qp_time_us", math.nan),
+                     (end - sample.arrival) * 1e6)
+
+    def _control(self, sample: Sample, tau_ext: np.ndarray) -> np.ndarray:
+        """τʳ of this tick (eq. (10)), or the fallback torque when the QP gives nothing usable."""
+        core, clock = self.core, self._clock
+        try:
+            t0 = clock()
+            core.state.update(sample.q, sample.v, tau_ext)
+            self.tick["dynamics_time_us"] = (clock() - t0) * 1e6
+            self._apply_targets()
+            for task, name in zip(core.tasks, GAMMAS):
+                if not core.ramps[name].done:  # the setter validates: skip it when steady
+                    task.gamma = core.ramps[name].step()
+            t0 = clock()
+            problem = build_qp(core.state, core.tasks, core.constraints.values())
+            qdd_r = core.solver.solve(problem)
+            tau = compute_torque(core.state, qdd_r)
+            self.tick["qp_time_us"] = (clock() - t0) * 1e6
+            if not np.all(np.isfinite(tau)):
+                raise NoSolutionFound(problem, "non-finite torque")
+        except NoSolutionFound as error:
+            return self._fallback(error.status)
+        except (ControlError, DynamicsError) as error:
+            return self._fallback(str(error))
+        damper = problem.rows_of(core.constraints["joint_limit"])
+        # The active rows are counted when a status asks (10-50 Hz), not every tick.
+        self.tick.update(fallback=False, solution=(problem, qdd_r), damper_rows=damper.stop - damper.start)
+        return tau
+
+    def _fallback(self, reason: str) -> np.ndarray:
+        self.counters.fallbacks += 1
+        self.tick.update(fallback=True, fallback_reason=reason, solution=None)
+        self._log("fallback", f"QP failed ({reason}): fallback torque ({self.counters.fallbacks} so far)")
+        return fallback_torque(self.core.state, self.applied["fallback.damping"])
+
+    def active_rows(self) -> dict:
+        """Rows of each constraint that the last tick's q̈ʳ holds at their bound (slack below
+        :data:`ACTIVE_SLACK`); empty after a fallback or before any tick."""
+        solution = self.tick.get("solution")
+        if solution is None:
+            return {}
+        problem, qdd_r = solution
+        slack = problem.h - problem.G @ qdd_r
+        return {prefix: int(np.count_nonzero(slack[problem.rows_of(c)] < ACTIVE_SLACK))
+                for prefix, c in self.core.constraints.items()}
+
+    def pose_error(self) -> np.ndarray | None:
+        """The pose task's error (6,) [m, rad] at the last state, None before a target and a tick."""
+        if self.core.state.terms is None or self.core.pose.target_pose is None:
+            return None
+        return self.core.pose.compute_error(self.core.state)
+
+    # --- targets and restarts ------------------------------------------------------------------
+
+    def _set_pose_target(self, value) -> None:
+        if len(value) == 0:
+            self._hold_pose = self._pose_from_state = True  # taken at the next tick
+        else:
+            self.core.pose.set_target(pose_matrix(value))
+            self._hold_pose = self._pose_from_state = False
+
+    def _set_posture_target(self, value) -> None:
+        if len(value) == 0:
+            self._hold_posture = self._posture_from_state = True
+        else:
+            self.core.posture.set_target(value)
+            self._hold_posture = self._posture_from_state = False
+
+    def _apply_targets(self) -> None:
+        """Targets queued since the last tick, and those to take from this tick's state."""
+        if self.pose_request is not None:
+            self.core.pose.set_target(self.pose_request)
+            self.pose_request = None
+            self._hold_pose = self._pose_from_state = False
+        if self._hold_pose:
+            self.core.pose.set_target_from_state(self.core.state)
+            self._hold_pose = False
+        if self._hold_posture:
+            self.core.posture.set_target_from_state(self.core.state)
+            self._hold_posture = False
+
+    def _restart_on_gap(self, stamp_ns: int) -> None:
+        if self._last_processed_ns is None:
+            return
+        gap = abs(stamp_ns - self._last_processed_ns)
+        limit = self.applied["joint_state_timeout_s"] * NS
+        if gap <= limit:
+            return
+        self.counters.restarts += 1
+        self._hold_pose, self._hold_posture = self._pose_from_state, self._posture_from_state
+        self.core.constraints["joint_limit"].reset()
+        # τ̂e from before the gap (or from a previous run, on a jump back) must not be used.
+        self._pairing.forget_outside(stamp_ns, limit)
+        self._log("restart", f"joint-state stamps jumped by {gap / NS:.3f} s: controller restarted")
+
+    # --- parameters ----------------------------------------------------------------------------
+
+    def _apply_changes(self) -> None:
+        changes = self._take_changes()
+        if not changes:
+            return
+        self.applied.update(changes)
+        core = self.core
+        for name, value in changes.items():
+            prefix = name.split(".")[1] if name.startswith("constraints.") else None
+            if name in GAMMAS:
+                core.ramps[name] = make_ramp(self.applied, value, start=core.ramps[name].value[0])
+            elif name == "gamma_ramp_time_s":
+                core.ramps = {g: make_ramp(self.applied, r.target[0], start=r.value[0]) for g, r in core.ramps.items()}
+            elif prefix is not None:
+                core.constraints[prefix] = CONSTRAINTS[prefix](self.applied)
+            else:
+                self._apply_change(name, value)
+        self._on_applied(changes)
+
+    def _apply_change(self, name: str, value) -> None:
+        task, _, gain = name.partition(".")[2].partition(".")
+        if name == "use_external_torque":
+            self.core.state.use_external_torque = bool(value)
+        elif name == "tasks.ee_pose.target":
+            self._set_pose_target(value)
+        elif name == "tasks.posture.target":
+            self._set_posture_target(value)
+        elif gain in _GAINS:  # validated by the node's callback, so the core's setter accepts it
+            setattr(self.core.pose if task == "ee_pose" else self.core.posture, gain, value)
+        # Other names (timeouts, fallback.damping) are read from self.applied when used.
+
+    def __repr__(self) -> str:
+        return (f"ControllerPipeline(sync_timeout_s={self.applied['sync_timeout_s']!r}, pending={self.pending}, "
+                f"commands={self.counters.commands}, fallbacks={self.counters.fallbacks})")
