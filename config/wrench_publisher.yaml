@@ -15,5 +15,5 @@ wrench_publisher:                  # node name
     silence_timeout_s: 0.1         # [s] no record this long = diagnostics ERROR, start re-sent, live
     stamp_mode: receive_time       # [receive_time | sequence] sequence for the simulated box in lockstep
     sequence_period_s: 0.00014285714285714287  # [s] per ft_sequence count: 1/7000 s (Net F/T rate)
-    tool_mass_kg: 0.0              # [kg] tool beyond the sensor, weight subtracted, live; 0 = off
+    tool_mass_kg: 0.0              # [kg] tool beyond the sensor, weight subtracted (gravity from /ft_sensor/gravity), live; 0 = off
     tool_com_m: [0.0, 0.0, 0.0]    # [m] its centre of mass, x y z in ft_frame, live

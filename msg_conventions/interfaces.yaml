@@ -38,7 +38,7 @@ topics:
   /gen3/joint_states:
     type: sensor_msgs/msg/JointState
     publisher: gen3_driver
-    subscribers: [torque_estimator, qp_controller, wrench_publisher]
+    subscribers: [torque_estimator, qp_controller]
     rate_hz: 1000
     qos: sensor_data
     frame_id: ""
@@ -81,6 +81,16 @@ topics:
       header.stamp: "one message per new RDT record, the newest of each drain (a record whose status is an ERROR, saturation or a hardware fault, is not published, nor is anything non-finite: diagnostics say why); stamp_mode receive_time (default): node clock when the record was read; stamp_mode sequence: ft_sequence * sequence_period_s (1/7000 s), which with the simulated box (ft_sequence += 7 per 1 ms step) equals the simulation time of the step, so joint states and wrenches pair by stamp"
       wrench.force: "[N] force applied on the robot beyond the sensor, ft_frame axes; the tool's static weight subtracted when tool_mass_kg > 0"
       wrench.torque: "[N.m] moment about the ft_frame origin, ft_frame axes"
+  /ft_sensor/gravity:
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: gen3_driver
+    subscribers: [wrench_publisher]
+    rate_hz: 1000
+    qos: sensor_data
+    frame_id: ft_frame
+    fields:
+      header.stamp: "the stamp of the /gen3/joint_states message it was computed from; published after it, only while subscribed (the wrench publisher subscribes while tool_mass_kg > 0)"
+      vector: "[m/s^2] gravity in ft_frame axes, R^T g (R: orientation of ft_frame in base_link at the published joint angles, Pinocchio model; g = (0, 0, -9.81) in base_link); with a real box, any node that knows the sensor's orientation (TF, an IMU on the tool) publishes it, so the wrench publisher needs no robot model"
   /torque_estimator/external_torque:
     type: sensor_msgs/msg/JointState
     publisher: torque_estimator
@@ -362,13 +372,13 @@ nodes:
       min_subscribers: {type: integer, default: 0, unit: "", range: [0, 100], read_only: true,
                         description: "send the first start request only once this many subscribers are matched on /ft_sensor/wrench (lockstep: the estimator and a recorder, so no wrench is published before they listen); 0 = start at once"}
       silence_timeout_s: {type: double, default: 0.1, unit: s, range: [0.005, 10.0], read_only: false,
-                          description: "no valid record for this long (wall time): diagnostics ERROR and the start request re-sent every period; with tool compensation, a joint state older than this withholds the wrench; must exceed 2 * poll_period_s"}
+                          description: "no valid record for this long (wall time): diagnostics ERROR and the start request re-sent every period; with tool compensation, a /ft_sensor/gravity message older than this withholds the wrench; must exceed 2 * poll_period_s"}
       stamp_mode: {type: string, default: receive_time, choices: [receive_time, sequence], read_only: true,
                    description: "header.stamp: receive_time = node clock when the record is read (a real box); sequence = ft_sequence * sequence_period_s (the simulated box in lockstep: the step's simulation time)"}
       sequence_period_s: {type: double, default: 0.00014285714285714287, unit: s, range: [1.0e-6, 1.0], read_only: true,
                           description: "time per ft_sequence count in stamp_mode sequence: 1/7000 s, the Net F/T internal rate (the simulated box adds 7 per 1 ms step)"}
       tool_mass_kg: {type: double, default: 0.0, unit: kg, range: [0.0, 20.0], read_only: false,
-                     description: "mass of a tool beyond the sensor whose static weight is subtracted (orientation from /gen3/joint_states); 0 = no compensation; bias the box without the tool"}
+                     description: "mass of a tool beyond the sensor whose static weight is subtracted (gravity in ft_frame from /ft_sensor/gravity); 0 = no compensation; bias the box without the tool"}
       tool_com_m: {type: double_array, default: [0.0, 0.0, 0.0], unit: m, size: [3], read_only: false,
                    description: "centre of mass of that tool, x y z in ft_frame, each within 1 m"}
   torque_estimator:

@@ -1,13 +1,25 @@
-"""Messages of the gen3_driver node built from simulation results (no logic of their own)."""
+"""What the gen3_driver node builds besides its ROS interfaces (no logic of their own): messages
+from simulation results, the simulated F/T box from its parameters, the answer timing of steps."""
 
 from __future__ import annotations
 
+import collections
+import hashlib
+import math
+
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
+from std_msgs.msg import Float64
 
-from kinova_safe_compliance.sim import ArmState, KortexStatus
+from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
-__all__ = ["kortex_status_message", "stamp_from_ns"]
+from kinova_safe_compliance.rdt import SimulatedNetFt, Transducer
+from kinova_safe_compliance.sim import ArmState, KortexStatus, SimConfig
+
+__all__ = ["AnswerTiming", "SensorGravity", "checked", "driver_status", "gravity_message", "kortex_status_message",
+           "sensor_gravity", "sim_request", "simulated_box", "stamp_from_ns", "state_digest", "trigger_service"]
 
 _NS = 1_000_000_000
 
@@ -15,6 +27,15 @@ _NS = 1_000_000_000
 def stamp_from_ns(ns: int) -> Time:
     """builtin_interfaces/Time of a time in nanoseconds."""
     return Time(sec=ns // _NS, nanosec=ns % _NS)
+
+
+def driver_status(sim, box, extra: dict) -> DiagnosticStatus:
+    """/gen3/status: the Kortex status of ``sim`` with ``extra``, the time and the F/T box's state."""
+    extra = dict(extra, sim_time=f"{sim.time:.3f}")
+    if box is not None:
+        extra["ft_box_client"] = str(box.client)
+        extra["ft_box_records_sent"] = box.counters.records_sent
+    return kortex_status_message(sim.kortex_status(), extra)
 
 
 def kortex_status_message(status: KortexStatus, extra: dict) -> DiagnosticStatus:
@@ -45,3 +66,138 @@ def kortex_status_message(status: KortexStatus, extra: dict) -> DiagnosticStatus
     return DiagnosticStatus(level=level, name="gen3_driver", message=status.arm_state.name,
                             hardware_id="kinova_gen3_sim",
                             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
+def sensor_gravity(dynamics, position, frame: str) -> np.ndarray:
+    """Gravity in ``frame``'s axes, ⁰R_frameᵀ g [m/s²], at the joint angles ``position`` [rad].
+
+    Args:
+        dynamics: a :class:`~kinova_safe_compliance.dynamics.Gen3Dynamics` (its model's gravity).
+        position: the seven joint angles [rad], as published on /gen3/joint_states.
+        frame: a frame of the model, e.g. ``ft_frame``.
+    """
+    dynamics.compute(position, np.zeros(len(position)))
+    return dynamics.frame_rotation(frame).T @ dynamics.model.gravity.linear
+
+
+def gravity_message(gravity, stamp: Time, frame: str) -> Vector3Stamped:
+    """The geometry_msgs/Vector3Stamped of /ft_sensor/gravity: ``gravity`` [m/s²] in ``frame``."""
+    msg = Vector3Stamped(vector=Vector3(x=float(gravity[0]), y=float(gravity[1]), z=float(gravity[2])))
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    return msg
+
+
+class SensorGravity:
+    """/ft_sensor/gravity messages from joint angles; the Pinocchio model is built at the first
+    (a driver whose topic nobody reads never imports Pinocchio)."""
+
+    def __init__(self, frame: str):
+        self.frame, self._dynamics = frame, None
+
+    def message(self, position, stamp: Time) -> Vector3Stamped:
+        if self._dynamics is None:
+            from kinova_safe_compliance.dynamics import Gen3Dynamics
+            self._dynamics = Gen3Dynamics()
+        return gravity_message(sensor_gravity(self._dynamics, position, self.frame), stamp, self.frame)
+
+
+def state_digest(data) -> str:
+    """A short hash of a MuJoCo state's bytes (time, q, q̇ of every body): two lockstep runs of
+    one scenario agree bit for bit exactly when their digests do."""
+    return hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
+                                   for a in (data.time, data.qpos, data.qvel))).hexdigest()[:16]
+
+
+def simulated_box(values: dict, config: SimConfig, ft_step: int) -> SimulatedNetFt:
+    """The simulated Net F/T of the driver's ``ft_box.*`` parameters, its noise and bias from
+    ``config`` and drawn independently of the simulation's (seed ``[config.seed, 0x4154]``).
+
+    Raises:
+        ValueError: the address cannot be bound (the node then stops with that reason).
+    """
+    seed = np.random.SeedSequence([config.seed, 0x4154])
+    transducer = Transducer(counts_per_force=values["ft_box.counts_per_force"],
+                            counts_per_torque=values["ft_box.counts_per_torque"],
+                            noise_std=config.ft_sensor.noise_std(), sensor_bias=config.ft_sensor.sensor_bias(),
+                            rng=np.random.default_rng(seed))
+    try:
+        return SimulatedNetFt(values["ft_box.address"], values["ft_box.port"], transducer=transducer,
+                              ft_sequence_step=ft_step, ft_sequence_start=(-ft_step) % 2**32,
+                              allow_takeover=values["ft_box.allow_takeover"])
+    except OSError as error:
+        raise ValueError(f"cannot bind the simulated F/T box to {values['ft_box.address']}:"
+                         f"{values['ft_box.port']}: {error}") from error
+
+
+class AnswerTiming:
+    """Per published state, into a timing log (scripts/bench's rate, latency and deadline hits):
+    when it was published [s, monotonic], how long the first command answering it (same stamp)
+    took to arrive [us] (NaN: none within ``window`` steps), and whether it was in time (1/0).
+
+    Args:
+        log: a :class:`~kinova_safe_compliance.nodes.common.timing.TimingLog` with the columns
+            ``step_s``, ``latency_us`` and ``on_time``; a disabled log makes every call a no-op.
+        window: a state not answered within this many later states never was.
+    """
+
+    def __init__(self, log, window: int = 200):
+        self.log, self._window = log, window
+        self._unanswered = collections.OrderedDict()  # stamp [ns] -> (row, published [ns])
+
+    def published(self, stamp_ns: int, published_ns: int) -> None:
+        if self.log.enabled:
+            self._unanswered[stamp_ns] = (self.log.add(published_ns * 1e-9, math.nan, 0.0), published_ns)
+            if len(self._unanswered) > self._window:
+                self._unanswered.popitem(last=False)
+
+    def answered(self, stamp_ns: int, on_time: bool, now_ns: int) -> None:
+        """A command stamped ``stamp_ns`` arrived: the first one for a state sets its row."""
+        entry = self._unanswered.pop(stamp_ns, None) if self._unanswered else None
+        if entry is not None:
+            row, published_ns = entry
+            self.log.set("latency_us", row, (now_ns - published_ns) * 1e-3)
+            self.log.set("on_time", row, 1.0 if on_time else 0.0)
+
+
+def sim_request(msg):
+    """The scenario change a /sim request asks for: (a function of the simulation, what it does).
+
+    ``std_msgs/Float64`` (/sim/payload): attach a payload of ``data`` kg; ``Float64MultiArray``
+    (/sim/drop_weight): ``[mass kg, height m]``; ``WrenchStamped`` (/sim/apply_wrench): the
+    wrench on ``header.frame_id``, for the duration its stamp carries (0: until replaced).
+
+    Raises:
+        KinovaSafeComplianceError: a drop_weight request without two values (cause ``length``).
+    """
+    if isinstance(msg, Float64):
+        return (lambda sim: sim.attach_payload(msg.data)), f"payload {msg.data} kg"
+    if isinstance(msg, WrenchStamped):
+        f, m, body = msg.wrench.force, msg.wrench.torque, msg.header.frame_id
+        duration = (msg.header.stamp.sec * _NS + msg.header.stamp.nanosec) / _NS or None
+        return (lambda sim: sim.apply_wrench(body, (f.x, f.y, f.z), (m.x, m.y, m.z), duration)), f"wrench on {body}"
+    if len(msg.data) != 2:
+        raise KinovaSafeComplianceError(f"needs [mass kg, height m], got {list(msg.data)}", cause="length")
+    mass, height = msg.data
+    return (lambda sim: sim.drop_weight(mass, height)), f"drop {mass} kg from {height} m"
+
+
+def checked(result):
+    """``result``, or ValueError with its message when it is a failed Kortex call (so it is logged)."""
+    if getattr(result, "ok", True) is False:
+        raise ValueError(result.message)
+    return result
+
+
+def trigger_service(name: str, call, logger):
+    """A std_srvs/Trigger callback that runs ``call()`` (a Kortex :class:`Result`) and logs it."""
+    def serve(request, response):
+        result = call()
+        response.success, response.message = result.ok, result.message
+        # One call site per severity: rclpy raises ValueError ("Logger severity cannot be
+        # changed between calls") when one line logs at two severities.
+        if result.ok:
+            logger.info(f"{name}: {result.message}")
+        else:
+            logger.warning(f"{name}: {result.message}")
+        return response
+    return serve

@@ -13,10 +13,13 @@ from kinova_safe_compliance.rdt.codec import (
     encode_request)
 from kinova_safe_compliance.rdt.errors import RdtError
 from kinova_safe_compliance.rdt.sequence import SequenceTracker
+from kinova_safe_compliance.rdt.sequence_clock import SequenceClock
 from kinova_safe_compliance.rdt.server import ServerCounters, SimulatedNetFt, StreamMode
 from kinova_safe_compliance.rdt.status import (
     AxiaStatus, DecodedStatus, Device, NetFtStatus, StatusLevel, as_device, decode_status,
     encode_status)
+from kinova_safe_compliance.rdt.stream_policy import Link, LinkEvent, StreamPolicy, StreamRates, after_loss
+from kinova_safe_compliance.rdt.tool_gravity import ToolGravity, tool_gravity_wrench
 from kinova_safe_compliance.rdt.transducer import MINI58_RANGES, Transducer, TransducerSample
 from kinova_safe_compliance.rdt.units import (
     DEFAULT_COUNTS_PER_UNIT, INT32_MAX, INT32_MIN, EncodedWrench, axia_out_of_range, clamp_int32,
@@ -41,6 +44,8 @@ __all__ = [
     "DecodedStatus",
     "Device",
     "EncodedWrench",
+    "Link",
+    "LinkEvent",
     "NetFtStatus",
     "RdtClient",
     "RdtCommand",
@@ -48,13 +53,18 @@ __all__ = [
     "RdtRecord",
     "RdtRequest",
     "RdtSample",
+    "SequenceClock",
     "SequenceTracker",
     "ServerCounters",
     "SimulatedNetFt",
     "StatusLevel",
     "StreamMode",
+    "StreamPolicy",
+    "StreamRates",
+    "ToolGravity",
     "Transducer",
     "TransducerSample",
+    "after_loss",
     "as_device",
     "axia_out_of_range",
     "clamp_int32",
@@ -70,5 +80,6 @@ __all__ = [
     "encode_status",
     "is_saturated",
     "netft_saturated",
+    "tool_gravity_wrench",
     "wrench_to_counts",
 ]

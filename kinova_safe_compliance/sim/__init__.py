@@ -11,6 +11,7 @@ from kinova_safe_compliance.sim.config import (
     ModelErrorConfig, PositionLoopConfig, SceneConfig, SimConfig, TorqueSensorConfig)
 from kinova_safe_compliance.sim.errors import CommandError, SimulationError
 from kinova_safe_compliance.sim.kortex import KortexArm
+from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate
 from kinova_safe_compliance.sim.params import ParamSpec, parameter_specs
 from kinova_safe_compliance.sim.kortex_types import (
     ArmState, ControlMode, Fault, KortexCounters, KortexStatus, Result, ServoingMode)
@@ -26,12 +27,14 @@ __all__ = [
     "Fault",
     "FrictionConfig",
     "FtSensorConfig",
+    "GateAction",
     "Gen3Simulation",
     "JointCommand",
     "KortexArm",
     "KortexConfig",
     "KortexCounters",
     "KortexStatus",
+    "LockstepGate",
     "ModelErrorConfig",
     "ParamSpec",
     "PositionLoopConfig",

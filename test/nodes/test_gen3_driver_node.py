@@ -27,7 +27,7 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -754,7 +754,32 @@ def test_state_0_is_republished_with_the_same_rdt_record_until_answered(make_rig
     assert rig.rdt.drain_all() == [] and rig.rdt.counters.records == len(copies) + 4
 
 
+def test_gravity_in_the_sensor_frame_is_published_only_while_subscribed(make_rig, dyn):
+    rig = make_rig(reality_gap=True)  # measured angles (encoder steps) differ from the true ones
+    received = {}  # step -> (frame_id, gravity [m/s^2])
+    rig.run(3, gravity(dyn))
+    assert rig.node._gravity._dynamics is None  # nobody listened: the model was never built
+    sub = rig.peer.create_subscription(
+        Vector3Stamped, "/ft_sensor/gravity",
+        lambda m: received.__setitem__(step_of(m), (m.header.frame_id, [m.vector.x, m.vector.y, m.vector.z])),
+        qos_for("/ft_sensor/gravity"))
+    rig.spin_until(lambda: rig.node._pub_gravity.get_subscription_count() == 1, what="the gravity reader")
+    last = rig.run(5)
+    rig.spin_until(lambda: last in received, what="the gravity of the newest state")
+    assert len(received) >= 5
+    for k, (frame, vector) in received.items():
+        dyn.compute(rig.states[k][0], np.zeros(7))  # the published angles, as the wrench publisher did
+        assert frame == "ft_frame"
+        assert np.allclose(vector, dyn.frame_pose("ft_frame")[:3, :3].T @ G, rtol=0.0, atol=1e-12)
+    rig.peer.destroy_subscription(sub)
+    rig.spin_until(lambda: rig.node._pub_gravity.get_subscription_count() == 0, what="the reader to go")
+    before = len(received)
+    rig.run(3)
+    assert len(received) == before
+
+
 # ------------------------------------------------------------------------- the executable
+@pytest.mark.stress
 def test_executable_publishes_and_exits_cleanly(spawn, rclpy_context):
     def driver(*params):
         args = ["--ros-args", "--params-file", str(ROOT / "config" / "gen3_driver.yaml")]

@@ -20,15 +20,13 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import Log
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from kinova_safe_compliance.description import JOINT_NAMES
 from kinova_safe_compliance.dynamics import Gen3Dynamics
 from kinova_safe_compliance.experiments.processes import free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
@@ -72,8 +70,8 @@ class Rig:
                                   qos_for("/ft_sensor/wrench"))
         probe.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                   qos_for("/diagnostics"))
-        self.joints = probe.create_publisher(JointState, "/gen3/joint_states",
-                                             qos_for("/gen3/joint_states"))
+        self.gravity = probe.create_publisher(Vector3Stamped, "/ft_sensor/gravity",
+                                              qos_for("/ft_sensor/gravity"))
         self.bias_client = probe.create_client(Trigger, "/wrench_publisher/bias")
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
@@ -418,10 +416,10 @@ def test_a_start_re_sent_on_silence_keeps_the_record_that_came_with_it(make_rig,
     rig.quiet()
     n, starts = len(rig.wrenches), rig.count("start_requests")
     box.publish(W + 1.0)  # the next step's record arrives...
-    rig.spin_until(node._datagram_waiting)
-    monkeypatch.setattr(node, "_datagram_waiting", lambda: False)  # ...just after the check
-    node._last_record_time -= 10.0
-    node._last_start_time -= 10.0
+    rig.spin_until(node._client.datagram_waiting)
+    monkeypatch.setattr(node._client, "datagram_waiting", lambda: False)  # ...just after the check
+    node._policy.last_record_time -= 10.0
+    node._policy.last_start_time -= 10.0
     node._housekeeping()  # silent: the start is re-sent
     assert rig.count("start_requests") == starts + 1 and rig.count("stale_discarded") == 0
     msg = rig.spin_until(lambda: rig.wrenches[n] if len(rig.wrenches) > n else None, every=poll)
@@ -577,31 +575,37 @@ def test_tool_weight_is_compensated_for_a_static_tool(make_rig, make_box):
     q = np.array([0.3, 0.6, -0.4, 1.2, 0.5, -0.7, 0.9])  # [rad] the sensor tilted
     dynamics = Gen3Dynamics()
     dynamics.compute(q, np.zeros(7))
-    rotation = dynamics.frame_pose("ft_frame")[:3, :3]
-    weight = tool_gravity_wrench(mass, com, rotation.T @ [0.0, 0.0, -9.81])
+    gravity_ft = dynamics.frame_pose("ft_frame")[:3, :3].T @ [0.0, 0.0, -9.81]  # what the driver sends
+    weight = tool_gravity_wrench(mass, com, gravity_ft)
     assert math.isclose(np.linalg.norm(weight[:3]), mass * 9.81)
     box = make_box()
     rig = make_rig(box.address[1], box, tool_mass_kg=mass, tool_com_m=com.tolist())
     rig.spin_until(lambda: box.mode is StreamMode.REALTIME)
-    for _ in range(20):  # no joint state yet: the weight cannot be removed, so nothing goes out
+    for _ in range(20):  # no gravity yet: the weight cannot be removed, so nothing goes out
         box.publish(weight)
         rig.quiet(0.005)
     assert rig.count("published") == 0 and rig.count("uncompensated_withheld") > 0
     assert rig.node.report()[0] == DiagnosticStatus.ERROR
 
-    def joint_state():
-        msg = JointState(name=list(JOINT_NAMES), position=q.tolist(), velocity=[0.0] * 7,
-                         effort=[0.0] * 7)
-        msg.header.stamp = rig.probe.get_clock().now().to_msg()
-        rig.joints.publish(msg)
+    def gravity(frame="ft_frame", vector=gravity_ft):
+        msg = Vector3Stamped(vector=Vector3(x=vector[0], y=vector[1], z=vector[2]))
+        msg.header.stamp, msg.header.frame_id = rig.probe.get_clock().now().to_msg(), frame
+        rig.gravity.publish(msg)
 
-    rig.spin_until(lambda: rig.wrenches, every=lambda: (joint_state(), box.publish(weight)))
+    rig.spin_until(lambda: rig.wrenches, every=lambda: (gravity(), box.publish(weight)))
     for _ in range(5):
-        joint_state()
+        gravity()
         rig.quiet(0.005)
         assert np.max(np.abs(as_array(rig.send(weight)))) <= QUANTUM
     push = np.array([1.0, -2.0, 3.0, 0.1, 0.2, -0.3])  # a contact on the tool comes through
-    joint_state()
+    gravity()
+    assert np.allclose(as_array(rig.send(weight + push)), push, atol=QUANTUM)
+    # Another frame, or a non-finite vector, is refused and counted; the good gravity stays.
+    gravity(frame="base_link")
+    gravity(vector=[math.nan, 0.0, -9.81])
+    rig.spin_until(lambda: rig.count("gravity_rejected") == 2)
+    assert rig.counters()["rejected /ft_sensor/gravity frame"] == "1"
+    assert rig.counters()["rejected /ft_sensor/gravity non_finite"] == "1"
     assert np.allclose(as_array(rig.send(weight + push)), push, atol=QUANTUM)
 
 
