@@ -20,7 +20,8 @@ Three measurements, each on its own ROS domain:
 Writes the figures as JSON (``--json``, default ``<out>/bench.json``) and a short Markdown summary
 with the machine's description (``<out>/bench.md``), and prints both; the nodes' per-step timing
 logs (``driver.npz``, ``controller.npz``, ``driver_lockstep.npz``) and the graphs' output
-(``*.log``) are copied into ``<out>`` too. ``--min-rate-hz`` makes the
+(``*.log``) are copied into ``<out>`` too; ``--docs docs/performance.md`` also renders the JSON
+into that page (:mod:`kinova_safe_compliance.tools.performance_doc`). ``--min-rate-hz`` makes the
 exit code 1 when the joint-state rate is below it (CI's gross-regression check); otherwise 0
 once the figures are written, 1 when a run failed.
 """
@@ -42,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from kinova_safe_compliance.experiments.processes import ManagedProcess, default_domain_id, descendants, free_udp_port
+from kinova_safe_compliance.tools.performance_doc import render_performance
 
 __all__ = ["main", "summarise_controller", "summarise_driver"]
 
@@ -293,6 +295,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--offline-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the offline run")
     parser.add_argument("--json", type=Path, default=None, help="default: <out>/bench.json")
     parser.add_argument("--out", type=Path, default=None, help="default: runs/bench-<time>/")
+    parser.add_argument("--docs", type=Path, default=None, metavar="PAGE",
+                        help="also write this run's figures to PAGE (docs/performance.md) from its JSON")
     parser.add_argument("-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                         help="a parameter for bringup (repeatable), e.g. qp_controller:qp_solver:=daqp")
     parser.add_argument("--min-rate-hz", type=float, default=0.0,
@@ -344,6 +348,10 @@ def main(argv=None) -> int:
     (out / "bench.md").write_text(summary + "\n")
     print(summary)
     print(f"bench: wrote {json_path} and {out / 'bench.md'}", file=sys.stderr)
+    if args.docs:
+        args.docs.parent.mkdir(parents=True, exist_ok=True)
+        args.docs.write_text(render_performance(results, str(json_path)), encoding="utf-8")
+        print(f"bench: wrote {args.docs}", file=sys.stderr)
     if args.min_rate_hz and not results["rate_hz"] >= args.min_rate_hz:
         print(f"bench: FAIL: rate {results['rate_hz']:.1f} Hz < {args.min_rate_hz:g} Hz", file=sys.stderr)
         return 1

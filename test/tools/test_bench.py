@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from kinova_safe_compliance.tools.bench import markdown, summarise_controller, summarise_driver
+from kinova_safe_compliance.tools.performance_doc import render_performance
 
 
 def test_driver_figures_from_a_known_log():
@@ -36,3 +37,47 @@ def test_markdown_states_the_targets_and_the_machine():
     text = markdown(results)
     assert "composed (one process)" in text and "≥ 0.999" in text and "lockstep_realtime_factor 1.50" in text
     assert "2 cores" in text and "gen3_driver 40" in text
+
+
+def _bench_json(**overrides) -> dict:
+    """A bench.json as scripts/bench writes it (four processes, all three runs)."""
+    offline = {"offline_realtime_factor": 3.4, "cpu_time_factor": 3.9,
+               "step_us": {k: {"median": v, "p99": 2 * v, "mean": v} for k, v in
+                           (("sim", 77.0), ("estimator", 57.0), ("controller", 154.0), ("cpu", 290.0))}}
+    results = {"created": "20261217-073000", "command": "scripts/bench --seconds 20", "composed": False,
+               "transport": "shm",
+               "machine": {"cpu": "Xeon", "cores": 2, "kernel": "6.8", "python": "3.12",
+                           "packages": {"ros-jazzy-rclpy": "7.1"}, "rmw": "rmw_fastrtps_cpp (default)",
+                           "sched_fifo_allowed": True, "load_average_at_start": [0.3, 0.5, 0.8]},
+               "realtime": {"rate_hz": 1000.0, "deadline_hit_fraction": 0.9871, "unanswered_fraction": 0.0,
+                            "latency_us": {"p50": 565.2, "p90": 619.0, "p99": 922.4, "max": 2552.0},
+                            "qp_us": {"p50": 153.0, "p99": 281.0}, "dynamics_us": {"p50": 50.0, "p99": 82.0},
+                            "tick_us": {"p50": 355.0, "p99": 480.0}, "seconds": 20.0,
+                            "cpu_percent": {"gen3_driver": 51.2, "qp_controller": 62.7}},
+               "lockstep": {"lockstep_realtime_factor": 0.851, "sim_seconds": 5, "wall_seconds": 5.9},
+               "offline": {"osqp": offline, "daqp": offline | {"offline_realtime_factor": 3.7}}}
+    return results | overrides
+
+
+def test_performance_page_shows_every_figure_with_its_target():
+    text = render_performance(_bench_json(), "runs/bench-20261217-073000/bench.json")
+    assert text.startswith("# Performance\n") and text.endswith("\n") and "do not edit by hand" in text
+    assert "Run 20261217-073000 (`runs/bench-20261217-073000/bench.json`): Xeon, 2 cores" in text
+    assert "load average at start 0.30, 0.50, 0.80" in text and "Command: `scripts/bench --seconds 20`" in text
+    assert "## Realtime: four processes, 20 s, transport shm" in text
+    assert "| deadline_hit_fraction | 0.9871 | ≥ 0.995 |" in text
+    assert "| latency p50 / p90 / p99 / max [µs] | 565 / 619 / 922 / 2552 | p99 < 1000 |" in text
+    assert "| QP p50 / p99 [µs] (in the node) | 153 / 281 | |" in text
+    assert "CPU [% of one core]: gen3_driver 51, qp_controller 63." in text
+    assert "lockstep_realtime_factor **0.85** (target ≥ 1): 5 simulated s in 5.9 s" in text
+    assert "| osqp | 3.4 | 3.9 | 77 | 57 | 154 |" in text and "| daqp | 3.7 |" in text
+
+
+def test_performance_page_leaves_out_runs_that_were_skipped_and_marks_missing_figures():
+    results = _bench_json(composed=True)
+    del results["lockstep"], results["offline"]
+    results["realtime"]["latency_us"]["max"] = float("nan")
+    text = render_performance(results)
+    assert "## Realtime: composed (one process)" in text and "≥ 0.999" in text
+    assert "922 / –" in text and "Lockstep" not in text and "Offline" not in text
+    assert "Run 20261217-073000: Xeon" in text

@@ -45,7 +45,9 @@ from kinova_safe_compliance.experiments.report import write_json
 from kinova_safe_compliance.experiments.settings import load_settings
 from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
-ROOT = Path(__file__).resolve().parents[1]
+__all__ = ["main"]
+
+ROOT = Path(__file__).resolve().parents[2]  # the source tree: bags/ is committed there
 JS, WRENCH, TAU = "/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/external_torque"
 R, EE, CMD = "/torque_estimator/residual", "/torque_estimator/ee_wrench", "/gen3/joint_command"
 TRUTH, FT_TRUTH = "/sim/external_torque", "/sim/ft_wrench"
