@@ -109,14 +109,19 @@ def _undecodable(rng, valid: bytes) -> bytes:
     return bytes(data)
 
 
-def malformed(msg_type, count: int, seed: int = 0) -> list[bytes]:
+def malformed(msg_type, count: int, seed: int = 0, decodable_only: bool = False) -> list[bytes]:
     """``count`` invalid messages for a topic of ``msg_type``: a third decodable but breaking the
-    contract, the rest undecodable (checked)."""
+    contract, the rest undecodable (checked); ``decodable_only``: all decodable.
+
+    What is undecodable here may not stay so on its way through DDS, which may rewrite a sample's
+    encapsulation (a graph run once took 12 random bytes on /sim/payload as a mass of 4.9e-312 kg,
+    a valid one). Where any decodable value may be a valid one (a Float64), a graph run sends the
+    decodable-but-invalid kind only, and the callbacks take the rest in-process."""
     rng = np.random.default_rng(seed)
     valid_of, invalid = KINDS[msg_type]
     out: list[bytes] = []
     while len(out) < count:
-        if rng.integers(3) == 0:
+        if decodable_only or rng.integers(3) == 0:
             out.append(serialize_message(invalid[rng.integers(len(invalid))](rng)))
             continue
         candidate = _undecodable(rng, serialize_message(valid_of(rng)))

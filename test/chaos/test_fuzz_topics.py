@@ -1,8 +1,10 @@
 """Fuzzing every subscribed topic of the graph: no node crashes, and what they do is unchanged.
 
 Two lockstep runs of one scenario: a clean one, and one during which this process publishes
-malformed messages (:mod:`.malformed`) on every topic a node of the graph subscribes to: 10,000
-on each 1 kHz topic, and a paced 50-100 on the user topics (``/sim/*``, the target pose), which
+malformed messages (:mod:`.malformed`) on every topic a node of the graph subscribes to: 14,000
+on each 1 kHz topic (of which each node must take and reject at least 10,000), and a paced 50-100 decodable-but-invalid ones on the user topics (``/sim/*``,
+the target pose: DDS may rewrite a sample's encapsulation, and random bytes that became a
+Float64 were once a valid mass), which
 a node serves one callback per executor turn (every 20 ms, shared with its status timers) so
 that no flood of them can starve its 1 kHz loop: a reliable writer faster than that fills up. Every node must stay up to the scenario's end, count what it rejected per
 topic and cause in its diagnostics, and answer everything else exactly as before: lockstep
@@ -14,7 +16,6 @@ the same subscription callbacks, and change nothing.
 
 from __future__ import annotations
 
-import os
 import re
 import threading
 import time
@@ -31,19 +32,20 @@ from kinova_safe_compliance.experiments.processes import RosEnvironment
 from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 from kinova_safe_compliance.nodes.common import qos_for
 
+from ..conftest import DOMAIN_ID
 from .malformed import malformed
 
 pytestmark = pytest.mark.chaos
 
 #: Each topic a graph node subscribes to: its type, the nodes that take it, how many malformed
 #: messages the graph run gets and at what rate [Hz]. (The wrench publisher takes
-#: /gen3/joint_states only with tool compensation on, which this run leaves off; /clock is
+#: /ft_sensor/gravity only with tool compensation on, which this run leaves off; /clock is
 #: rclpy's own subscription.)
 TOPICS = {
-    "/gen3/joint_command": (JointState, ("gen3_driver",), 10_000, 1000.0),
-    "/gen3/joint_states": (JointState, ("torque_estimator", "qp_controller"), 10_000, 1000.0),
-    "/ft_sensor/wrench": (WrenchStamped, ("torque_estimator",), 10_000, 1000.0),
-    "/torque_estimator/external_torque": (JointState, ("qp_controller",), 10_000, 1000.0),
+    "/gen3/joint_command": (JointState, ("gen3_driver",), 14_000, 1000.0),
+    "/gen3/joint_states": (JointState, ("torque_estimator", "qp_controller"), 14_000, 1000.0),
+    "/ft_sensor/wrench": (WrenchStamped, ("torque_estimator",), 14_000, 1000.0),
+    "/torque_estimator/external_torque": (JointState, ("qp_controller",), 14_000, 1000.0),
     "/qp_controller/target_pose": (PoseStamped, ("qp_controller",), 100, 10.0),
     "/sim/payload": (Float64, ("gen3_driver",), 50, 5.0),
     "/sim/drop_weight": (Float64MultiArray, ("gen3_driver",), 50, 5.0),
@@ -54,7 +56,7 @@ IN_PROCESS = 10_000  # malformed messages per user topic through the node's own 
 SOURCES = {("torque_estimator", "/gen3/joint_states"): "joint_states", ("torque_estimator", "/ft_sensor/wrench"): "wrench"}
 SCENARIO = ({"t": 0.0, "action": "attach_payload", "mass": 1.25},
             {"t": 0.1, "action": "start_torque_mode"},
-            {"t": 14.0, "action": "end"})
+            {"t": 20.0, "action": "end"})
 
 
 class Fuzzer(threading.Thread):
@@ -64,7 +66,8 @@ class Fuzzer(threading.Thread):
         super().__init__(daemon=True)
         # 20 % more than needed: DDS refuses to send some byte strings at all (no reader could
         # receive them); those are skipped and counted as refused
-        self.messages = {topic: iter(malformed(kind, int(count * 1.2), seed=i))
+        # the user topics' undecodable kinds go through the callbacks in-process (malformed())
+        self.messages = {topic: iter(malformed(kind, int(count * 1.2), seed=i, decodable_only=count < 1000))
                          for i, (topic, (kind, _, count, _)) in enumerate(TOPICS.items())}
         self.domain_id, self.sent, self.error = domain_id, dict.fromkeys(TOPICS, 0), None
         self.refused = dict.fromkeys(TOPICS, 0)
@@ -109,10 +112,17 @@ class Fuzzer(threading.Thread):
 
 
 def _least(sent: int) -> int:
-    """The fewest rejections that show a topic's messages arrived: best-effort queues drop a few
-    of the 1 kHz floods, and a node's 10-deep queue of a user topic drops what its executor,
-    one callback every 20 ms shared with the status timers, does not take in time."""
-    return int(0.9 * sent) if sent >= 1000 else sent // 5
+    """The fewest rejections a node must count: 10,000 of each 1 kHz flood (14,000 are sent: its
+    5-deep best-effort queue drops some while the node is descheduled), a fifth of a user topic's
+    (its 10-deep queue drops what the executor, one callback every 20 ms shared with the status
+    timers, does not take in time)."""
+    return 10_000 if sent >= 1000 else sent // 5
+
+
+def _sim_requests(trial_dir) -> list[str]:
+    """The /sim requests the driver applied (its "/sim: ..." lines, without their wall times)."""
+    return [line.split("]: ", 1)[1] for line in (trial_dir / "bringup.log").read_text().splitlines()
+            if "[gen3_driver]: /sim: " in line]
 
 
 def _digest(trial_dir) -> str:
@@ -123,7 +133,7 @@ def _digest(trial_dir) -> str:
 
 @pytest.mark.timeout(600)
 def test_malformed_messages_on_every_topic_change_nothing(tmp_path, chaos_report):
-    domain = int(os.environ["ROS_DOMAIN_ID"])
+    domain = DOMAIN_ID
     runner = TrialRunner(RosEnvironment(domain), timeout_s=240.0, retries=0)
     clean = runner.run(Trial("clean", SCENARIO, {}, ("/gen3/joint_states",)), tmp_path / "clean")
     fuzzer = Fuzzer(domain)
@@ -154,6 +164,7 @@ def test_malformed_messages_on_every_topic_change_nothing(tmp_path, chaos_report
                      "same" if same else f"different ({'; '.join(problems)})", "same when exact",
                      same or bool(problems))
     assert not any(p.endswith("no diagnostics recorded") for p in problems), problems  # every node reported
+    assert _sim_requests(tmp_path / "fuzzed") == _sim_requests(tmp_path / "clean")  # none taken from the fuzz
     assert displaced <= 0.01 * steps, problems
     assert same or problems, "an exact fuzzed run must end in the clean run's state"
     assert all(count >= _least(TOPICS[topic][2]) for (_, topic), count in rejected.items()), rejected
@@ -185,7 +196,7 @@ def test_the_user_topics_handlers_take_10000_malformed_messages_each(rclpy_conte
                 assert count == IN_PROCESS, sub.topic_name
         after = driver.sim.data.qpos, driver.sim.data.qvel, driver.sim.model.nbody
         assert all(a.tobytes() == b.tobytes() for a, b in zip(before[:2], after[:2])) and before[2] == after[2]
-        assert controller.counters.target_poses == 0 and controller._pose_request is None
+        assert controller.counters.target_poses == 0 and controller.pipeline.pose_request is None
     finally:
         driver.destroy_node()
         controller.destroy_node()
