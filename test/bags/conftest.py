@@ -4,21 +4,26 @@ The recorded run is the whole graph (driver, wrench publisher, estimator, qp_con
 lockstep on a short scenario (payload, torque mode, end at 1.1 s), recorded by ``bag_record``
 through the experiments' :class:`~kinova_safe_compliance.experiments.trial.TrialRunner` (the
 driver's start gate counts the recorder, and the wrench publisher's does on /ft_sensor/wrench, so
-no sample is published before the recorder listens). Made once per session; a recording that
-lacks a step's joint state or wrench (best-effort DDS may still drop one) is made again once,
-with a warning.
+no sample is published before the recorder listens). Made once per session, and never again:
+a recording that lacks a step's joint state or wrench fails every test that uses it, naming the
+steps. Nothing else makes up for a loss: the 1 kHz topics are best effort (the contract's
+``sensor_data``; a reliable reader would not match their writers), so the recorder, which the
+lockstep graph does not wait for, keeps every step only while it is less than ~130 steps behind
+(the estimator's shared-memory segment; its own port holds 910, its queues 10 000 messages, its
+health check 5 s: tools/fastdds.py). The graph runs at niceness +5 beside it so that it keeps up;
+a recorder that still falls that far behind is a bug to find, not to record around.
 """
 
 from __future__ import annotations
 
-import os
 import types
-import warnings
 
 import numpy as np
 import pytest
 
 from kinova_safe_compliance.bags import TYPESTORE, BagWriter, qos_profile, read_bag
+
+from ..conftest import session_ros_environment
 
 NAMES = [f"joint_{i}" for i in range(1, 8)]
 Q0 = np.array([0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633])
@@ -93,21 +98,17 @@ def synthetic_bag(tmp_path_factory):
 @pytest.fixture(scope="session")
 def lockstep_bag(tmp_path_factory):
     """A recorded lockstep run of the whole graph (see the module docstring)."""
-    from kinova_safe_compliance.experiments.processes import RosEnvironment
     from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
-    runner = TrialRunner(RosEnvironment(int(os.environ["ROS_DOMAIN_ID"])), timeout_s=150.0, retries=0)
-    trial = Trial("lockstep", LOCKSTEP_SCENARIO, {}, LOCKSTEP_TOPICS)
-    holes = []
-    for _ in range(2):
-        bag = runner.run(trial, tmp_path_factory.mktemp("lockstep")).bag
-        incomplete = incomplete_steps(bag)
-        if not incomplete:
-            if holes:  # best-effort DDS may drop a sample; say so rather than hide it
-                warnings.warn(f"lockstep bag recorded again: the first lacked the inputs of steps {holes[0]}")
-            return bag
-        holes.append(incomplete)
-    pytest.fail(f"two lockstep recordings lacked joint states or wrenches: steps {holes}")
+    runner = TrialRunner(session_ros_environment(), timeout_s=150.0, retries=0)
+    directory = tmp_path_factory.mktemp("lockstep")
+    bag = runner.run(Trial("lockstep", LOCKSTEP_SCENARIO, {}, LOCKSTEP_TOPICS), directory).bag
+    incomplete = incomplete_steps(bag)
+    if incomplete:
+        pytest.fail(f"the lockstep recording lacks the joint state or the wrench of steps {incomplete} "
+                    f"(the first 20, in ms): the recorder fell behind the graph and best-effort DDS dropped "
+                    f"them; recorder log: {directory / 'bag_record.log'}", pytrace=False)
+    return bag
 
 
 def incomplete_steps(bag) -> list[int]:

@@ -102,6 +102,7 @@ CASES = {
 }
 
 
+@pytest.mark.integration  # starts a process
 @pytest.mark.parametrize("case", list(CASES))
 @pytest.mark.parametrize("output", ["out_bag", "out.npz"])
 def test_offline_replay_of_a_bad_bag(good, tmp_path, case, output):
@@ -118,6 +119,7 @@ def test_offline_replay_of_a_bad_bag(good, tmp_path, case, output):
     assert leftovers == [], leftovers  # neither the output nor a .partial of it
 
 
+@pytest.mark.integration  # starts a process
 @pytest.mark.parametrize("case", ["corrupt", "wrong_types", "missing"])
 def test_online_replay_of_a_bad_bag(good, tmp_path, case):
     make, words = CASES[case]

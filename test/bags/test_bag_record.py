@@ -7,7 +7,6 @@ import signal
 import sys
 import threading
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ import yaml
 from kinova_safe_compliance.bags import bag_topics, read_bag
 from kinova_safe_compliance.contract import load_contract
 
-from ..conftest import wait_for_line
+from ..conftest import session_ros_environment, wait_for_line
 
 ROOT = Path(__file__).resolve().parents[2]
 PUBLISHER = Path(__file__).with_name("publish_ticks.py")
@@ -25,6 +24,7 @@ TOPICS = ["/gen3/joint_states", "/ft_sensor/wrench", "/torque_estimator/external
 SECONDS = 60
 
 
+@pytest.mark.stress
 @pytest.mark.slow
 def test_60_s_at_1_khz_of_four_topics_loses_nothing(spawn, tmp_path):
     bag = tmp_path / "rec"
@@ -103,6 +103,7 @@ def test_metadata_has_what_jazzy_ros2_bag_info_reads(lockstep_bag):
     assert total == info["message_count"] == info["files"][0]["message_count"]
 
 
+@pytest.mark.stress
 @pytest.mark.slow
 def test_a_recorder_stopped_for_4_s_of_wall_time_is_not_taken_for_dead(spawn, tmp_path):
     """Each process that has a port open takes a waiting listener that has not moved for the
@@ -212,7 +213,6 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
 def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, list[int]]]:
     """A 3 s lockstep trial whose recorder is stopped for 100 steps from 0.5 s on: (how the stop
     went, the steps missing from each 1 kHz topic of its bag)."""
-    from kinova_safe_compliance.experiments.processes import RosEnvironment
     from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
     directory.mkdir()
@@ -220,7 +220,7 @@ def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, l
     done: list = []
     stopper = threading.Thread(target=_stall_recorder, args=(context, directory, 0.5, 100, done), daemon=True)
     stopper.start()
-    runner = TrialRunner(RosEnvironment(int(os.environ["ROS_DOMAIN_ID"])), timeout_s=150.0, retries=0)
+    runner = TrialRunner(session_ros_environment(), timeout_s=150.0, retries=0)
     bag = runner.run(Trial("stall", scenario, {}, topics), directory).bag
     stopper.join(5)
     (stopped, resumed, pids, undone, wall_s), = done
@@ -231,6 +231,7 @@ def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, l
     return done[0], {topic: sorted(steps - set((data[topic].stamp_ns // 1_000_000).tolist())) for topic in topics}
 
 
+@pytest.mark.stress
 @pytest.mark.slow
 def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context, bagkit):
     """With Fast DDS's shared-memory defaults (a port of 512 messages, 56 steps of these topics) the
@@ -238,12 +239,11 @@ def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_pa
     are within what the estimator's default segment holds (~130: tools/fastdds.py). It failed in
     12 of 30 runs without the removal of unused port files, the 5 s health check and the undoing
     of a stop that holds the graph up. With them 1 of 18 still lost the whole stall, with a stop
-    of normal length and no sign why: so a trial that loses steps is run once more, with a warning."""
+    of normal length and no sign why: an open bug, so this is a stress test, run once (no second
+    trial): a loss fails it with the stop's figures (when, how long in wall time, undone stops)."""
     topics = bagkit.lockstep_topics  # the nine 1 kHz topics of the lockstep bag fixture
-    for attempt in (1, 2):
-        done, missing = _stalled_trial(tmp_path / str(attempt), rclpy_context, topics)
-        lost = {topic: (m[0], m[-1], len(m)) for topic, m in missing.items() if m}
-        if not lost or attempt == 2:
-            break
-        warnings.warn(f"a stalled recorder lost (first, last, count) {lost}; stop {done}: once more")
-    assert not lost, (lost, done)
+    done, missing = _stalled_trial(tmp_path / "trial", rclpy_context, topics)
+    lost = {topic: (m[0], m[-1], len(m)) for topic, m in missing.items() if m}
+    stopped, resumed, _, undone, wall_s = done
+    assert not lost, (f"a recorder stopped at {stopped:.3f} s (simulated) until {resumed:.3f} s, {wall_s:.2f} s of "
+                      f"wall time, after undone stops at {undone}, lost (first, last, count) of steps: {lost}")

@@ -73,6 +73,7 @@ def test_a_chunk_goes_to_disk_once_its_oldest_message_is_flush_interval_old(tmp_
     assert len(list(iter_messages(tmp_path / "bag"))) == 1400  # and the finished bag reads without a warning
 
 
+@pytest.mark.integration  # starts a process
 @pytest.mark.parametrize("compress", [False, True], ids=["plain", "zstd"])
 def test_a_writer_killed_with_sigkill_loses_at_most_its_last_flush_interval(tmp_path, compress):
     """A process writing 1 kHz of joint states and wrenches in real time kills itself after 3 s."""
@@ -186,6 +187,7 @@ def _bag_replay(*args) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
 
 
+@pytest.mark.integration  # starts a process
 def test_offline_replay_of_a_truncated_bag_warns_once_and_replays_its_complete_chunks(chunked, tmp_path):
     bag, written = chunked
     cut = _cut(bag, tmp_path, (bag / "bag.mcap").stat().st_size // 2)
@@ -200,6 +202,7 @@ def test_offline_replay_of_a_truncated_bag_warns_once_and_replays_its_complete_c
             in proc.stdout), proc.stdout
 
 
+@pytest.mark.integration  # starts a process
 def test_online_replay_of_a_truncated_bag_warns_once_and_publishes_its_complete_chunks(chunked, tmp_path):
     bag, written = chunked
     cut = _cut(bag, tmp_path, (bag / "bag.mcap").stat().st_size // 2)
@@ -215,6 +218,7 @@ def test_online_replay_of_a_truncated_bag_warns_once_and_publishes_its_complete_
 TOPICS = [JS, WRENCH, "/torque_estimator/external_torque", "/gen3/joint_command"]
 
 
+@pytest.mark.stress
 @pytest.mark.slow
 def test_a_recorder_killed_with_sigkill_keeps_all_but_its_last_second(spawn, tmp_path):
     """``bag_record`` takes 4 kHz (four 1 kHz topics) and is killed with SIGKILL 3 s in. Every

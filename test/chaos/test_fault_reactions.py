@@ -41,7 +41,8 @@ from std_srvs.srv import Trigger
 from kinova_safe_compliance.description import JOINT_NAMES
 from kinova_safe_compliance.experiments.processes import free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
-from kinova_safe_compliance.tools.bringup import GRAPH, _params_files, mode_overrides
+from kinova_safe_compliance.timing_modes import mode_overrides
+from kinova_safe_compliance.tools.bringup import GRAPH, _params_files
 
 pytestmark = [pytest.mark.chaos, pytest.mark.slow]
 

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-
 import pytest
 
 from kinova_safe_compliance.bags import TYPESTORE, BagWriter, qos_profile
 from kinova_safe_compliance.experiments.exactness import final_counters, lockstep_problems
-from kinova_safe_compliance.experiments.processes import RosEnvironment
 from kinova_safe_compliance.experiments.trial import Trial, TrialError, TrialRunner
+
+from ..conftest import session_ros_environment
 
 SCENARIO = ({"t": 0.0, "action": "attach_payload", "mass": 1.25},
             {"t": 0.1, "action": "start_torque_mode"},
@@ -49,10 +48,11 @@ def test_the_last_status_of_each_node_decides(tmp_path):
         "torque_estimator: no diagnostics recorded", "qp_controller: no diagnostics recorded"]
 
 
+@pytest.mark.integration  # starts a process
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_a_trial_whose_controller_timed_out_fails_and_a_clean_one_passes(tmp_path):
-    runner = TrialRunner(RosEnvironment(int(os.environ["ROS_DOMAIN_ID"])), timeout_s=100.0, retries=0)
+    runner = TrialRunner(session_ros_environment(), timeout_s=100.0, retries=0)
     clean = runner.run(Trial("clean", SCENARIO, {}, ("/gen3/joint_states",)), tmp_path / "clean")
     counters = final_counters(clean.bag)
     assert int(counters["qp_controller"]["sync_matched"]) >= 400  # every tick paired, and counted

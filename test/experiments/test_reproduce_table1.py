@@ -2,20 +2,19 @@
 
 The real graph (driver, wrench publisher, estimator, QP controller) runs twice in lockstep with a
 recorder; the test checks the run folder (report, results.json schema, PNGs), that it took less
-than 90 s, and that no process of the run outlives it. Its ROS domain differs from the one the
-rest of the session uses (test/conftest.py), so the two never see each other.
+than 90 s, and that no process of the run outlives it. Its ROS domain is one of its own
+(``private_domain_id``), so it never sees the rest of the session's nodes.
 """
 
 import json
 import math
-import os
 import subprocess
 import sys
 import time
 
 import pytest
 
-from ..conftest import processes_of_domain
+from ..conftest import private_domain_id, processes_of_domain
 
 SMALL = """\
 table1:
@@ -29,27 +28,22 @@ run:
 BUDGET_S = 90.0
 
 
-def _own_domain_id() -> int:
-    # conftest.py takes 1 + pid % 100; half the range away from it.
-    return 1 + (os.getpid() + 50) % 100
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(BUDGET_S + 30)
-def test_table1_two_short_trials_write_a_complete_report(tmp_path):
+def test_table1_two_short_trials_write_a_complete_report(tmp_path, spawn):
     config = tmp_path / "small.yaml"
     config.write_text(SMALL)
     out = tmp_path / "run"
-    domain = _own_domain_id()
+    domain = private_domain_id()
     start = time.monotonic()
-    done = subprocess.run(
-        [sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "2",
-         "--config", str(config), "--out", str(out), "--domain-id", str(domain), "--no-progress"],
-        capture_output=True, text=True, timeout=BUDGET_S)
+    done = spawn([sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "2",
+                  "--config", str(config), "--out", str(out), "--domain-id", str(domain), "--no-progress"],
+                 stderr=subprocess.PIPE)
+    stdout, stderr = done.communicate(timeout=BUDGET_S)
     elapsed = time.monotonic() - start
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.returncode == 0, stdout + stderr
     assert elapsed < BUDGET_S
-    assert done.stdout.strip().splitlines()[-1] == str(out)  # the folder is printed last
+    assert stdout.strip().splitlines()[-1] == str(out)  # the folder is printed last
 
     results = json.loads((out / "results.json").read_text())
     assert results["trials"] == 2 and results["failed"] == []
@@ -77,24 +71,18 @@ def test_table1_two_short_trials_write_a_complete_report(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.timeout(90)
-def test_sigterm_stops_the_running_trial_and_its_processes(tmp_path):
-    domain = 1 + (os.getpid() + 25) % 100  # neither conftest's nor the test above's
+def test_sigterm_stops_the_running_trial_and_its_processes(tmp_path, spawn):
+    domain = private_domain_id()
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "3",
-         "--out", str(out), "--domain-id", str(domain), "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        log = out / "trials" / "trial_000" / "bringup.log"
-        deadline = time.monotonic() + 40.0
-        while time.monotonic() < deadline and "graph up" not in (log.read_text() if log.is_file() else ""):
-            time.sleep(0.2)
-        assert "graph up" in log.read_text(), "the first trial's graph never came up"
-        proc.terminate()
-        output, _ = proc.communicate(timeout=40)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc = spawn([sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "3",
+                  "--out", str(out), "--domain-id", str(domain), "--no-progress"])
+    log = out / "trials" / "trial_000" / "bringup.log"
+    deadline = time.monotonic() + 40.0
+    while time.monotonic() < deadline and "graph up" not in (log.read_text() if log.is_file() else ""):
+        time.sleep(0.2)
+    assert "graph up" in log.read_text(), "the first trial's graph never came up"
+    proc.terminate()
+    output, _ = proc.communicate(timeout=40)
     assert proc.returncode == 130, output
     assert "interrupted" in output
     assert processes_of_domain(domain) == []

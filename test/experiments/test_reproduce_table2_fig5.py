@@ -2,19 +2,19 @@
 
 The real graph runs in lockstep with a recorder, as in test_reproduce_table1.py: each test checks
 the run folder (report, results.json, PNG, kept bags) and that no process of its ROS domain (one
-of its own) outlives the run. fig5's short run keeps the protocol's elbow push, so it also checks
-the issue's null-space-compliance acceptance through the whole graph, reality gap on.
+of its own: ``private_domain_id``) outlives the run. fig5's short run keeps the protocol's elbow
+push, so it also checks the issue's null-space-compliance acceptance through the whole graph,
+reality gap on.
 """
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from ..conftest import processes_of_domain
+from ..conftest import private_domain_id, processes_of_domain
 
 TABLE2 = """\
 table2:
@@ -39,15 +39,16 @@ run:
 """
 
 
-def _reproduce(tmp_path, experiment: str, config: str, domain: int, budget_s: float, *extra) -> Path:
+def _reproduce(spawn, tmp_path, experiment: str, config: str, budget_s: float, *extra) -> Path:
     settings = tmp_path / "small.yaml"
     settings.write_text(config)
-    out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "kinova_safe_compliance.experiments", experiment, *extra,
-                           "--config", str(settings), "--out", str(out), "--domain-id", str(domain), "--no-progress"],
-                          capture_output=True, text=True, timeout=budget_s)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.strip().splitlines()[-1] == str(out)
+    out, domain = tmp_path / "run", private_domain_id()
+    done = spawn([sys.executable, "-m", "kinova_safe_compliance.experiments", experiment, *extra,
+                  "--config", str(settings), "--out", str(out), "--domain-id", str(domain), "--no-progress"],
+                 stderr=subprocess.PIPE)
+    stdout, stderr = done.communicate(timeout=budget_s)
+    assert done.returncode == 0, stdout + stderr
+    assert stdout.strip().splitlines()[-1] == str(out)
     assert processes_of_domain(domain) == []
     return out
 
@@ -58,8 +59,8 @@ def _png(path: Path) -> bool:
 
 @pytest.mark.slow
 @pytest.mark.timeout(150)
-def test_table2_one_draw_per_row_writes_a_complete_report(tmp_path):
-    out = _reproduce(tmp_path, "table2", TABLE2, 1 + (os.getpid() + 75) % 100, 120.0, "--trials", "1")
+def test_table2_one_draw_per_row_writes_a_complete_report(tmp_path, spawn):
+    out = _reproduce(spawn, tmp_path, "table2", TABLE2, 120.0, "--trials", "1")
     results = json.loads((out / "results.json").read_text())
     assert results["failed"] == []
     (with_,), (without,) = results["with"]["overrun_pct"], results["without"]["overrun_pct"]
@@ -75,8 +76,8 @@ def test_table2_one_draw_per_row_writes_a_complete_report(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_fig5_three_setups_write_a_report_and_meet_the_null_space_acceptance(tmp_path):
-    out = _reproduce(tmp_path, "fig5", FIG5, 1 + (os.getpid() + 87) % 100, 210.0)
+def test_fig5_three_setups_write_a_report_and_meet_the_null_space_acceptance(tmp_path, spawn):
+    out = _reproduce(spawn, tmp_path, "fig5", FIG5, 210.0)
     results = json.loads((out / "results.json").read_text())
     assert results["failed"] == [] and [p["name"] for p in results["pushes"]] == ["elbow"]
     elbow = {name: s["pushes"]["elbow"] for name, s in results["setups"].items()}

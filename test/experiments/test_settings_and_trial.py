@@ -131,6 +131,7 @@ time.sleep(60)
 """
 
 
+@pytest.mark.integration  # starts a process
 def test_stop_escalates_and_takes_the_detached_children_along(tmp_path):
     proc = ManagedProcess([sys.executable, "-c", STUBBORN], tmp_path / "log", {})
     assert proc.wait_for_output("child", 10.0)

@@ -54,6 +54,7 @@ def ament_query(prefix: Path, code: str):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.integration  # builds and runs the install
 def test_ament_index_finds_the_package_and_its_share(install):
     found = ament_query(install, (
         "import json; from ament_index_python.packages import get_package_prefix, get_package_share_directory;"
@@ -66,6 +67,7 @@ def test_ament_index_finds_the_package_and_its_share(install):
     assert (install / "share/ament_index/resource_index/packages" / PACKAGE).is_file()
 
 
+@pytest.mark.integration  # builds and runs the install
 def test_every_entry_point_is_an_executable_in_lib(install):
     lib = install / "lib" / PACKAGE
     for name in console_scripts():
@@ -73,6 +75,7 @@ def test_every_entry_point_is_an_executable_in_lib(install):
         assert exe.is_file() and os.access(exe, os.X_OK), exe
 
 
+@pytest.mark.integration  # builds and runs the install
 def test_installed_package_reads_its_installed_files(install):
     site = next((install / "lib").glob("python3*/site-packages"))
     code = ("import json; from kinova_safe_compliance.resources import share_dir;"

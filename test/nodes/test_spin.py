@@ -333,6 +333,7 @@ def test_priority_zero_does_nothing_and_a_refusal_is_logged_not_raised(monkeypat
     assert len(said) == 1 and "refused" in said[0] and "normal scheduling" in said[0]
 
 
+@pytest.mark.integration  # starts a process
 def test_priority_reaches_every_thread_of_the_process_where_allowed():
     # In a child process: the test runner itself must not become a real-time process.
     code = """
@@ -387,6 +388,7 @@ print("shut down" if not rclpy.ok() else "still running")
 """
 
 
+@pytest.mark.integration  # starts a process
 def test_ctrl_c_inside_context_ok_still_shuts_down():
     """The signal handler may run while the main thread holds the context's lock: it must not
     wait for that lock itself (it did, and a node then never stopped)."""
@@ -408,6 +410,7 @@ print(before, inspect.getabsfile(main) in inspect.modulesbyfile)
 """
 
 
+@pytest.mark.integration  # starts a process
 def test_start_up_fills_the_module_map_the_logger_walks():
     """rclpy's logger finds its caller through inspect.getmodule; the first call in a process walks
     every module (~35 ms, a stall in a 1 kHz loop), so start-up does it before the loop."""
