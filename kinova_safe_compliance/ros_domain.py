@@ -12,9 +12,12 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-__all__ = ["PORT_PREFIX", "domain_in_use", "domain_port_range", "mapped_ports"]
+__all__ = ["PARTICIPANT_PORTS_START", "PORT_PREFIX", "domain_in_use", "domain_port_range", "mapped_ports"]
 
 PORT_PREFIX = "fastrtps_port"  # Fast DDS 2.x: the segment of port N is /dev/shm/fastrtps_port<N>
+#: Each Fast DDS participant also binds one UDP port from here up (7000, 7001, ...), whatever its
+#: domain (seen with ss on a graph of four nodes and a probe: 7000-7004).
+PARTICIPANT_PORTS_START = 7000
 
 
 def domain_port_range(domain_id: int) -> range:

@@ -19,7 +19,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from kinova_safe_compliance.ros_domain import domain_in_use, domain_port_range
+from kinova_safe_compliance.ros_domain import PARTICIPANT_PORTS_START, domain_in_use
 
 __all__ = ["FREE_PORT_RANGE", "ManagedProcess", "RosEnvironment", "default_domain_id", "descendants", "free_udp_port"]
 
@@ -72,10 +72,11 @@ class RosEnvironment:
         return env
 
 
-#: Where :func:`free_udp_port` looks: below Fast DDS's ports (7400 + 250 d + offset, every domain) and
-#: below the kernel's ephemeral range (32768-60999 here), from which any process's unbound or
-#: connected socket may take a port at any time.
-FREE_PORT_RANGE = range(2000, domain_port_range(0).start)
+#: Where :func:`free_udp_port` looks: below Fast DDS's ports (7400 + 250 d + offset, every domain,
+#: and 7000 + n: each participant binds one UDP port from 7000 up, whatever its domain, which
+#: once took the port a simulated box was about to bind) and below the kernel's ephemeral range
+#: (32768-60999 here), from which any process's unbound or connected socket may take a port.
+FREE_PORT_RANGE = range(2000, PARTICIPANT_PORTS_START)
 
 
 def free_udp_port(host: str = "127.0.0.1", rng: random.Random | None = None) -> int:

@@ -255,16 +255,7 @@ def fuzz_box(malformed: int = 10_000, seed: int = 15, *, allow_takeover: bool = 
                 data = _request_datagram(rng)
                 kind = classify_request(data, device)
                 if kind == "request":
-                    code = struct.unpack_from("!H", data, 2)[0] & ~_EXTENDED
-                    target = (socket.inet_ntoa(data[8:12]), struct.unpack_from("!H", data, 12)[0]) \
-                        if len(data) == 14 else me
-                    if code in _STARTS:
-                        if streaming and target != owner and not allow_takeover:
-                            result.expected["takeovers_refused"] += 1
-                        else:
-                            owner, streaming = target, True
-                    elif code == 0x0000:
-                        streaming = False
+                    owner, streaming = _follow_owner(data, me, owner, streaming, allow_takeover, result)
                 else:
                     result.expected[kind] += 1
                     result.invalid += 1
@@ -284,6 +275,21 @@ def fuzz_box(malformed: int = 10_000, seed: int = 15, *, allow_takeover: bool = 
         box.close()
     result.seconds = time.monotonic() - start
     return result
+
+
+def _follow_owner(data: bytes, me, owner, streaming: bool, allow_takeover: bool, result: FuzzResult):
+    """The oracle's view of who has the stream after a valid request: (owner, streaming); a start
+    the box must refuse (another address while a stream runs, no takeover) is expected counted."""
+    code = struct.unpack_from("!H", data, 2)[0] & ~_EXTENDED
+    target = (socket.inet_ntoa(data[8:12]), struct.unpack_from("!H", data, 12)[0]) if len(data) == 14 else me
+    if code in _STARTS:
+        if streaming and target != owner and not allow_takeover:
+            result.expected["takeovers_refused"] += 1
+            return owner, streaming
+        return target, True
+    if code == 0x0000:
+        return owner, False
+    return owner, streaming
 
 
 def _box_still_streams(box: SimulatedNetFt) -> bool:

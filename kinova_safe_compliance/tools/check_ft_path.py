@@ -38,10 +38,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--min-hz", type=float, default=995.0)
     args = parser.parse_args(argv)
-    domain = 1 + os.getpid() % 100
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    from kinova_safe_compliance.experiments.processes import free_udp_port
+    from kinova_safe_compliance.experiments.processes import RosEnvironment, default_domain_id, free_udp_port
+    env = RosEnvironment(default_domain_id()).variables()  # the caller's ROS_DOMAIN_ID, else a free one
+    os.environ.update({k: v for k, v in env.items() if k.startswith("ROS_")})
     port = free_udp_port()
     tmp = Path(tempfile.mkdtemp(prefix="check_ft_"))
     # A force on the tool that changes every step (the arm at rest would repeat its wrench, and
@@ -73,6 +72,24 @@ def main(argv=None) -> int:
 
 
 def measure(args, tmp: Path) -> int:
+    """Record both streams for ``args.seconds``, match them, print the figures; the exit code."""
+    recorded = _record(args.seconds)
+    if recorded is None:
+        print(f"no /ft_sensor/wrench within 30 s; logs in {tmp}")
+        return 1
+    truth, measured, diag = recorded
+    T, arrived = np.array([w for _, w in truth]), np.array([t for t, _ in truth])  # the driver's stamps
+    W, stamps = np.array([w for _, w in measured]), np.array([t for t, _ in measured])  # the publisher's
+    errors, delays = _match(T, arrived, W, stamps)
+    if os.environ.get("CHECK_FT_DEBUG"):
+        np.savez(tmp / "match.npz", T=T, arrived=arrived, W=W, stamps=stamps, errors=errors, delays=delays)
+        print(f"match data in {tmp / 'match.npz'}")
+    return _report(args, T, W, stamps, errors, delays, diag)
+
+
+def _record(seconds: float):
+    """(truth, measured, wrench publisher diagnostics) over ``seconds``, each stream a list of
+    (stamp [s], wrench); None if no wrench came within 30 s."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
@@ -90,36 +107,37 @@ def measure(args, tmp: Path) -> int:
         f, m = msg.wrench.force, msg.wrench.torque
         return (f.x, f.y, f.z, m.x, m.y, m.z)
 
-    node.create_subscription(WrenchStamped, "/sim/ft_wrench", lambda m: truth.append((stamp_s(m), as_array(m))), qos)
-    node.create_subscription(WrenchStamped, "/ft_sensor/wrench", lambda m: measured.append((stamp_s(m), as_array(m))), qos)
-
     def on_diag(msg):
         for status in msg.status:
             if status.name.startswith("wrench_publisher"):
                 diag.update({kv.key: kv.value for kv in status.values})
+
+    node.create_subscription(WrenchStamped, "/sim/ft_wrench", lambda m: truth.append((stamp_s(m), as_array(m))), qos)
+    node.create_subscription(WrenchStamped, "/ft_sensor/wrench", lambda m: measured.append((stamp_s(m), as_array(m))), qos)
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    deadline = time.monotonic() + 30.0
-    while not measured and time.monotonic() < deadline:  # wait for the stream
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if not measured:
-        print(f"no /ft_sensor/wrench within 30 s; logs in {tmp}")
-        return 1
-    truth.clear(), measured.clear()
-    end = time.monotonic() + args.seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.01)
-    for _ in range(200):  # the tail of both streams, and one more diagnostics message
-        rclpy.spin_once(node, timeout_sec=0.01)
-    node.destroy_node()
-    rclpy.shutdown()
-    T = np.array([w for _, w in truth])
-    arrived = np.array([t for t, _ in truth])  # the driver's stamps
-    W = np.array([w for _, w in measured])
-    stamps = np.array([t for t, _ in measured])  # the publisher's
-    # Match each measured wrench to the truth sequence by value (the values change every step:
-    # the payload jitters), moving forward only. Its delay: the publisher's stamp (its clock when
-    # it read the record) minus the driver's stamp of the same step, in steps of 1 ms; "at most
-    # one sample of delay" = read before the driver's next step.
+    try:
+        deadline = time.monotonic() + 30.0
+        while not measured and time.monotonic() < deadline:  # wait for the stream
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not measured:
+            return None
+        truth.clear(), measured.clear()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        for _ in range(200):  # the tail of both streams, and one more diagnostics message
+            rclpy.spin_once(node, timeout_sec=0.01)
+        return truth, measured, diag
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def _match(T, arrived, W, stamps):
+    """Each measured wrench matched to the truth sequence by value (the values change every
+    step: the payload jitters), moving forward only: (|measured − truth|, delay [steps of 1 ms]).
+    The delay is the publisher's stamp (its clock when it read the record) minus the driver's
+    stamp of the same step; "at most one sample of delay" = read before the driver's next step."""
     first = next(i for i, w in enumerate(W) if np.abs(T[:50] - w).max(axis=1).min() <= 1e-5)
     j, errors, delays = 0, [], []
     for w, t in zip(W[first:], stamps[first:]):
@@ -131,10 +149,10 @@ def measure(args, tmp: Path) -> int:
         errors.append(d.min())
         delays.append((t - arrived[k]) / 1e-3)
         j = k + 1
-    errors, delays = np.array(errors), np.array(delays)
-    if os.environ.get("CHECK_FT_DEBUG"):
-        np.savez(tmp / "match.npz", T=T, arrived=arrived, W=W, stamps=stamps, errors=errors, delays=delays)
-        print(f"match data in {tmp / 'match.npz'}")
+    return np.array(errors), np.array(delays)
+
+
+def _report(args, T, W, stamps, errors, delays, diag: dict) -> int:
     rate = (len(W) - 1) / (stamps[-1] - stamps[0])
     share = len(W) / max(len(T), 1)
     late = float(np.mean(delays > 1))

@@ -53,7 +53,7 @@ def parse_args(argv):
     parser.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
                         help="extra driver parameter (repeatable), e.g. reality_gap:=false")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID (default: 120 + pid %% 100)")
+                        help="ROS_DOMAIN_ID (default: the environment's, else a free one)")
     parser.add_argument("--depth", type=int, default=None,
                         help="history depth of the probe's subscription (default: the contract's "
                              "sensor_data QoS, depth 5, as every consumer uses); a deeper queue "
@@ -163,7 +163,8 @@ def counter(values: dict | None, key: str) -> int | None:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    domain = args.domain_id if args.domain_id is not None else 120 + os.getpid() % 100
+    from kinova_safe_compliance.experiments.processes import default_domain_id
+    domain = args.domain_id if args.domain_id is not None else default_domain_id()  # the caller's, else a free one
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -105,7 +105,7 @@ def test_ros_environment_isolates_the_run():
 def test_a_free_udp_port_is_outside_the_ephemeral_range_and_skips_bound_ones():
     low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
     ports = {free_udp_port() for _ in range(20)}
-    assert all(port in FREE_PORT_RANGE and port < low and port < 7400 for port in ports), ports
+    assert all(port in FREE_PORT_RANGE and port < low and port < 7000 for port in ports), ports
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", FREE_PORT_RANGE.start))
         assert free_udp_port(rng=_Picks(FREE_PORT_RANGE.start, FREE_PORT_RANGE.start + 1)) == FREE_PORT_RANGE.start + 1
