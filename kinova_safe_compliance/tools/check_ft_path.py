@@ -17,8 +17,6 @@ the records are lost or later than one sample.
 
 import argparse
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,16 +27,13 @@ import numpy as np
 __all__ = ["main"]
 
 
-def start(args, env, log):
-    return subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="check_ft_path", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--min-hz", type=float, default=995.0)
     args = parser.parse_args(argv)
-    from kinova_safe_compliance.experiments.processes import RosEnvironment, default_domain_id, free_udp_port
+    from kinova_safe_compliance.experiments.processes import (ManagedProcess, RosEnvironment, default_domain_id,
+                                                              free_udp_port)
     env = RosEnvironment(default_domain_id()).variables()  # the caller's ROS_DOMAIN_ID, else a free one
     os.environ.update({k: v for k, v in env.items() if k.startswith("ROS_")})
     port = free_udp_port()
@@ -50,25 +45,19 @@ def main(argv=None) -> int:
              for k in range(steps)]
     (tmp / "scenario.yaml").write_text("\n".join(lines) + "\n")
     py = sys.executable
-    log = open(tmp / "nodes.log", "w")
-    procs = [start([py, "-m", "kinova_safe_compliance.nodes.gen3_driver", "--ros-args", "-p", "reality_gap:=false",
-                    # warn: the driver logs each scheduled action, here 1000 lines a second, and
-                    # writing them stalled its loop for 15-50 ms about once a second
-                    "--log-level", "warn",
-                    "-p", f"ft_box.port:={port}", "-p", f"scenario_file:={tmp / 'scenario.yaml'}"], env, log),
-             start([py, "-m", "kinova_safe_compliance.nodes.wrench_publisher", "--ros-args",
-                    "-p", f"sensor_port:={port}"], env, log)]
+    procs = [ManagedProcess([py, "-m", "kinova_safe_compliance.nodes.gen3_driver", "--ros-args",
+                             "-p", "reality_gap:=false",
+                             # warn: the driver logs each scheduled action, here 1000 lines a
+                             # second, and writing them stalled its loop for 15-50 ms once a second
+                             "--log-level", "warn", "-p", f"ft_box.port:={port}",
+                             "-p", f"scenario_file:={tmp / 'scenario.yaml'}"], tmp / "gen3_driver.log", env),
+             ManagedProcess([py, "-m", "kinova_safe_compliance.nodes.wrench_publisher", "--ros-args",
+                             "-p", f"sensor_port:={port}"], tmp / "wrench_publisher.log", env)]
     try:
         return measure(args, tmp)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+        for proc in procs:
+            proc.stop(grace_s=10.0)
 
 
 def measure(args, tmp: Path) -> int:
