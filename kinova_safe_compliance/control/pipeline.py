@@ -53,6 +53,7 @@ from kinova_safe_compliance.control.tasks import EePoseTask, PostureTask
 from kinova_safe_compliance.dynamics import DynamicsError
 from kinova_safe_compliance.rejections import RejectionCounts
 from kinova_safe_compliance.stamp_pairing import NS, StampPairing
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["Command", "ControllerCore", "ControllerPipeline", "Counters", "GAMMAS", "MAX_PENDING", "NAME",
            "Sample", "TAU_BUFFER", "controller_topics", "from_parameters", "pose_matrix", "quaternion_reason"]
@@ -70,19 +71,11 @@ _GAINS = ("weight", "stiffness", "damping")
 
 
 def controller_topics() -> dict[str, str]:
-    """The qp_controller's topics by role, from the contract (``msg_conventions/interfaces.yaml``):
+    """The qp_controller's topics by role (names from the contract, :data:`~kinova_safe_compliance.wire.TOPICS`):
     ``joint_states``, ``external_torque``, ``target_pose`` (inputs), ``command``, ``status``."""
-    topics = load_contract().topics
-
-    def one(publisher: str, subscribed: bool) -> str:
-        (name,) = [t for t, e in topics.items() if e.get("publisher") == publisher
-                   and (NAME in (e.get("subscribers") or [])) == subscribed]
-        return name
-
-    ours = {e["type"]: t for t, e in topics.items() if e.get("publisher") == NAME}
-    return {"joint_states": one("gen3_driver", True), "external_torque": one("torque_estimator", True),
-            "target_pose": one("user", True), "command": ours["sensor_msgs/msg/JointState"],
-            "status": ours["diagnostic_msgs/msg/DiagnosticStatus"]}
+    return {"joint_states": TOPICS.gen3.joint_states, "external_torque": TOPICS.torque_estimator.external_torque,
+            "target_pose": TOPICS.qp_controller.target_pose, "command": TOPICS.gen3.joint_command,
+            "status": TOPICS.qp_controller.status}
 
 
 # --- the core objects, from the node's parameters --------------------------------------------
