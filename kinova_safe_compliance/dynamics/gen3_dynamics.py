@@ -22,7 +22,7 @@ import pinocchio as pin
 from kinova_safe_compliance.description import FRAMES, MJCF_PATH, load_spec, mjcf_variant
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
-__all__ = ["DynamicsError", "DynamicsTerms", "Gen3Dynamics"]
+__all__ = ["DynamicsError", "DynamicsTerms", "Gen3Dynamics", "model_arrays"]
 
 _REFERENCES = {
     "world": pin.LOCAL_WORLD_ALIGNED,  # origin at the frame, axes of the world (base) frame
@@ -185,3 +185,23 @@ class Gen3Dynamics:
 
     def __repr__(self) -> str:
         return f"Gen3Dynamics(armature={self.armature.tolist()})"
+
+
+def model_arrays(dynamics: Gen3Dynamics) -> dict:
+    """The model of ``dynamics`` as plain arrays, for the compiled cores' own Pinocchio models.
+
+    The seven joints' placements in their parents (4x4), link masses [kg], centres of mass [m]
+    and rotational inertias about them [kg.m^2], and every frame after the joints' own (name,
+    parent joint, placement in it). Built from the Python model, so the compiled cores hold the
+    numbers that gen3.xml gives here; the armature is not part of it (link side).
+    """
+    model = dynamics.model
+    joints = range(1, model.njoints)
+    frames = [f for f in model.frames if f.name in FRAMES]
+    return {"joint_placements": [model.jointPlacements[i].homogeneous for i in joints],
+            "masses": [model.inertias[i].mass for i in joints],
+            "coms": [model.inertias[i].lever.copy() for i in joints],
+            "inertias": [model.inertias[i].inertia.copy() for i in joints],
+            "frame_names": [f.name for f in frames],
+            "frame_parents": [int(f.parentJoint) for f in frames],
+            "frame_placements": [f.placement.homogeneous for f in frames]}

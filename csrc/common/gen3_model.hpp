@@ -1,0 +1,104 @@
+// The Gen3's rigid-body model in Pinocchio's C++ API, shared by the compiled cores.
+//
+// Built from the Python Pinocchio model (joint placements, link inertias, frames) that
+// kinova_safe_compliance.dynamics parses from gen3.xml, so both hold the same numbers; the
+// armature is zero here, as in the Python model, and added by the caller on the motor side.
+#pragma once
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace ksc {
+
+constexpr int NV = 7;
+using Vec7 = Eigen::Matrix<double, NV, 1>;
+using Mat7 = Eigen::Matrix<double, NV, NV>;
+using Mat6x7 = Eigen::Matrix<double, 6, NV>;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+/// One body frame of the Python model: its name, parent joint and placement in that joint.
+struct FrameSpec {
+  std::string name;
+  int parent_joint;
+  Eigen::Matrix4d placement;
+};
+
+/// The seven revolute (about z) joints of the Gen3, with their link inertias and frames.
+struct ModelSpec {
+  std::vector<Eigen::Matrix4d> joint_placements;  // joint i in its parent joint, i = 1..7
+  std::vector<double> masses;                     // [kg]
+  std::vector<Eigen::Vector3d> coms;              // centre of mass in the joint frame [m]
+  std::vector<Eigen::Matrix3d> inertias;          // about the centre of mass [kg.m^2]
+  std::vector<FrameSpec> frames;
+};
+
+/// Pinocchio model and data of the Gen3; compute() fills the joint-space terms of eq. (1).
+class Gen3Model {
+ public:
+  explicit Gen3Model(const ModelSpec& spec) {
+    for (int i = 0; i < NV; ++i) {
+      const Eigen::Matrix4d& T = spec.joint_placements[i];
+      pinocchio::SE3 X(T.topLeftCorner<3, 3>(), T.topRightCorner<3, 1>());
+      auto id = model_.addJoint(i, pinocchio::JointModelRZ(), X, "joint_" + std::to_string(i + 1));
+      model_.appendBodyToJoint(id, pinocchio::Inertia(spec.masses[i], spec.coms[i], spec.inertias[i]),
+                               pinocchio::SE3::Identity());
+    }
+    for (const FrameSpec& f : spec.frames) {
+      pinocchio::SE3 X(f.placement.topLeftCorner<3, 3>(), f.placement.topRightCorner<3, 1>());
+      model_.addFrame(pinocchio::Frame(f.name, f.parent_joint, X, pinocchio::OP_FRAME));
+    }
+    data_ = pinocchio::Data(model_);
+  }
+
+  /// Kinematics (a = 0, so frame accelerations are J̇ q̇), Jacobians, M (link side), C, g at (q, q̇).
+  void compute(const Vec7& q, const Vec7& v) {
+    pinocchio::forwardKinematics(model_, data_, q, v, Vec7::Zero().eval());
+    pinocchio::computeJointJacobians(model_, data_);
+    pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
+    // crba fills the upper triangle; the Python binding mirrors it, and so does this
+    data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
+    pinocchio::computeCoriolisMatrix(model_, data_, q, v);
+    pinocchio::computeGeneralizedGravity(model_, data_, q);
+  }
+
+  /// Frame id by name; -1 if the model has no such frame.
+  int frame_id(const std::string& name) const {
+    return model_.existFrame(name) ? static_cast<int>(model_.getFrameId(name)) : -1;
+  }
+
+  const Mat7 M_link() const { return data_.M; }
+  const Mat7 C() const { return data_.C; }
+  const Vec7 g() const { return data_.g; }
+
+  /// ⁰T_frame at the last computed q.
+  const pinocchio::SE3& frame_placement(int frame) {
+    return pinocchio::updateFramePlacement(model_, data_, frame);
+  }
+  /// J (6x7, [linear; angular]) at the last computed q, LOCAL_WORLD_ALIGNED or LOCAL.
+  Mat6x7 frame_jacobian(int frame, pinocchio::ReferenceFrame ref) {
+    Mat6x7 J = Mat6x7::Zero();
+    pinocchio::getFrameJacobian(model_, data_, frame, ref, J);
+    return J;
+  }
+  /// J̇ q̇ (6, [linear; angular]): the frame's classical acceleration when q̈ = 0.
+  Vec6 frame_jacobian_dot_v(int frame, pinocchio::ReferenceFrame ref) {
+    return pinocchio::getFrameClassicalAcceleration(model_, data_, frame, ref).toVector();
+  }
+
+  const pinocchio::Model& model() const { return model_; }
+  pinocchio::Data& data() { return data_; }
+
+ private:
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+};
+
+}  // namespace ksc
