@@ -48,20 +48,31 @@ class Gen3Model {
       const Eigen::Matrix4d& T = spec.joint_placements[i];
       pinocchio::SE3 X(T.topLeftCorner<3, 3>(), T.topRightCorner<3, 1>());
       auto id = model_.addJoint(i, pinocchio::JointModelRZ(), X, "joint_" + std::to_string(i + 1));
-      model_.appendBodyToJoint(id, pinocchio::Inertia(spec.masses[i], spec.coms[i], spec.inertias[i]),
-                               pinocchio::SE3::Identity());
+      // Assigned, not appended: appendBodyToJoint adds the link to a zero inertia, a sum that
+      // rounds the centre of mass (m c / m) off the Python model's.
+      model_.inertias[id] = pinocchio::Inertia(spec.masses[i], spec.coms[i], spec.inertias[i]);
     }
     for (const FrameSpec& f : spec.frames) {
       pinocchio::SE3 X(f.placement.topLeftCorner<3, 3>(), f.placement.topRightCorner<3, 1>());
-      model_.addFrame(pinocchio::Frame(f.name, f.parent_joint, X, pinocchio::OP_FRAME));
+      // append_inertia = false: the frames carry no inertia, and adding their zero one to the
+      // joint's would round its centre of mass (m c / m) off the Python model's.
+      model_.addFrame(pinocchio::Frame(f.name, f.parent_joint, X, pinocchio::OP_FRAME), false);
     }
     data_ = pinocchio::Data(model_);
   }
 
   /// Kinematics (a = 0, so frame accelerations are J̇ q̇), Jacobians, M (link side), C, g at (q, q̇).
-  void compute(const Vec7& q, const Vec7& v) {
-    pinocchio::forwardKinematics(model_, data_, q, v, Vec7::Zero().eval());
+  ///
+  /// The arguments are passed as Eigen::Ref<const VectorXd>, the Python binding's types: they
+  /// select the library's compiled instantiations (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION), the
+  /// code Python runs, so the bits do not depend on how the caller is compiled.
+  void compute(const Vec7& q7, const Vec7& v7) {
+    using Ref = Eigen::Ref<const Eigen::VectorXd>;
+    q_ = q7, v_ = v7;
+    const Ref q(q_), v(v_), a(zero_);
+    pinocchio::forwardKinematics(model_, data_, q, v, a);
     pinocchio::computeJointJacobians(model_, data_);
+    data_.M.setZero();  // as the binding does: crba writes the upper triangle only
     pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
     // crba fills the upper triangle; the Python binding mirrors it, and so does this
     data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
@@ -99,6 +110,7 @@ class Gen3Model {
  private:
   pinocchio::Model model_;
   pinocchio::Data data_;
+  Eigen::VectorXd q_ = Eigen::VectorXd::Zero(NV), v_ = Eigen::VectorXd::Zero(NV), zero_ = Eigen::VectorXd::Zero(NV);
 };
 
 }  // namespace ksc

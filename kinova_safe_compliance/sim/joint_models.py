@@ -52,6 +52,11 @@ class JointFriction:
         out += self._work
         return out
 
+    def core_parameters(self) -> dict:
+        """The constants of :meth:`torque` for the compiled step (``_sim_core.SimCore``)."""
+        return {"coulomb": self.coulomb, "viscous": self.viscous, "inverse_vs": self._inverse_vs,
+                "friction_enabled": self.enabled}
+
     def __repr__(self) -> str:
         return (f"JointFriction(coulomb={self.coulomb.tolist()}, viscous={self.viscous.tolist()}, "
                 f"v_s={self.smoothing_velocity})")
@@ -113,6 +118,17 @@ class TorqueSensor:
         self._block *= self.sign * self.noise_std
         self._next = 0
 
+    def core_parameters(self) -> dict:
+        """The constants of :meth:`read` and where the noise stream stands, for the compiled
+        step (``_sim_core.SimCore``), which then reads the rows and calls :meth:`_refill`."""
+        return {"sign": self._sign, "noisy": self._noisy, "noise_next": self._next,
+                "noise_rows": _BLOCK}
+
+    def core_shared(self) -> dict:
+        """The noise block and the shift b − offset, which the compiled step reads in place
+        (updated here by :meth:`_refill` and :meth:`set_offset`, never rebound)."""
+        return {"shift": self._shift, "noise": self._block}
+
     def __repr__(self) -> str:
         return (f"TorqueSensor(sign={self.sign:+g}, noise_std={self.noise_std.tolist()}, "
                 f"bias={np.round(self.bias, 4).tolist()}, offset={self.offset.tolist()})")
@@ -154,6 +170,11 @@ class Encoder:
         np.subtract(self._pi, wrapped, out=wrapped)
         np.copyto(out, wrapped, where=self._mask)
         return out
+
+    def core_parameters(self) -> dict:
+        """The constants of :meth:`measure` for the compiled step (``_sim_core.SimCore``)."""
+        return {"resolution": self.resolution, "encoder_inverse": self._inverse,
+                "encoder_step": self._step, "continuous": self.continuous.tolist()}
 
     def __repr__(self) -> str:
         return f"Encoder(resolution={self.resolution:g} rad)"

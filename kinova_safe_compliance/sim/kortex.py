@@ -249,7 +249,9 @@ class KortexArm:
 
         Args:
             velocity: joint velocities q̇ [rad/s].
-            mass_matrix: motor-side M(q) (7x7) [kg.m^2], needed when :attr:`needs_mass_matrix`.
+            mass_matrix: motor-side M(q) (7x7) [kg.m^2], needed when :attr:`needs_mass_matrix`
+                (None for a loop that takes M(q) from the simulation itself: the compiled
+                loop Gen3Simulation installs as :attr:`position_loop`).
         """
         out[:] = self.commanded_torque
         if self._all_torque:
@@ -279,9 +281,30 @@ class KortexArm:
         np.subtract(feedback, self._reference, out=check)
         np.abs(check, out=check)
         np.greater(check, self._limits, out=self._over)
+        self.decide(feedback, np.count_nonzero(self._over))
+
+    def decide(self, feedback: np.ndarray, over: int) -> None:
+        """The safeties and the watchdog after the per-step threshold test.
+
+        :meth:`update` runs the test in numpy; the compiled step (``_sim_core.SimCore.check``)
+        runs the same test, writes ``_over`` and :attr:`measured_position`, then calls this.
+
+        Args:
+            feedback: the 3x7 feedback of :meth:`update`.
+            over: how many entries of ``|feedback − [commanded position; 0; 0]|`` exceed their
+                threshold (``_over`` holds which).
+        """
+        if self.arm_state == ArmState.IN_FAULT:
+            return
         watchdog = self._silent >= self._watchdog_steps and not self._position_mask.all()
-        if watchdog or np.count_nonzero(self._over):
-            self._slow_check(position, feedback[1], watchdog)
+        if watchdog or over:
+            self._slow_check(feedback[0], feedback[1], watchdog)
+
+    def core_arrays(self) -> dict:
+        """The arrays the compiled step reads and writes in place (never rebound)."""
+        return {"commanded_torque": self.commanded_torque, "reference": self._reference,
+                "limits": self._limits, "over": self._over,
+                "measured_position": self.measured_position}
 
     def _slow_check(self, position: np.ndarray, velocity: np.ndarray, watchdog: bool) -> None:
         # Rare path: the angle error taken the short way (continuous joints), then the bits.

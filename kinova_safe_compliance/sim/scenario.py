@@ -36,6 +36,7 @@ class Scenario:
         self._scratch = mujoco.MjData(scene.model)  # mj_setConst's workspace, never the sim's
         self.payload_state = "absent"  # "absent" | "attached" | "free"
         self._wrenches: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+        self._wrenches_changed()
         self._velocity = np.zeros(6)
 
     @property
@@ -123,8 +124,21 @@ class Scenario:
         self._data.xfrc_applied[index] = 0.0
         if not (force.any() or torque.any()):
             self._wrenches.pop(index, None)
-            return
-        self._wrenches[index] = (force, torque, math.inf if until is None else float(until))
+        else:
+            self._wrenches[index] = (force, torque, math.inf if until is None else float(until))
+        self._wrenches_changed()
+
+    def wrench_table(self, time: float) -> np.ndarray | None:
+        """The active wrenches as rows [body id, force (3), torque (3)] (n x 7, n may be 0) for
+        the compiled step, which writes them as :meth:`write_wrenches` does; None when one
+        ends at ``time`` [s]: that step goes through :meth:`write_wrenches`."""
+        return None if time >= self._next_expiry else self._table
+
+    def _wrenches_changed(self) -> None:
+        self._table = np.array([[index, *force, *torque] for index, (force, torque, _)
+                                in self._wrenches.items()], dtype=float).reshape(-1, 7)
+        self._next_expiry = min((until for _, _, until in self._wrenches.values()),
+                                default=math.inf)
 
     def write_wrenches(self, time: float) -> None:
         """Write the wrenches active at ``time`` [s] into xfrc_applied (kinematics must be
@@ -136,6 +150,7 @@ class Scenario:
             if time >= until:
                 del self._wrenches[index]
                 data.xfrc_applied[index] = 0.0
+                self._wrenches_changed()
                 continue
             data.xfrc_applied[index, :3] = force
             data.xfrc_applied[index, 3:] = torque + np.cross(

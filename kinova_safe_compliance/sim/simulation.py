@@ -18,6 +18,14 @@ applies on arm body b (MuJoCo's ``cfrc_ext`` below the F/T sensor; beyond it, th
 sensor carries, which includes the attached payload's reaction). MuJoCo's force/torque sensor
 gives the force the sensor body exerts on the subtree beyond it; the environment's wrench on the
 robot is its negative because that subtree is massless (checked by test/sim).
+
+Steps 2 to 5 (actuator torques, POSITION loop included, the integration, applied wrenches,
+friction, dynamics, sensors and Kortex's threshold test) run in the compiled core
+``_sim_core.SimCore`` (csrc/sim/) on this simulation's MjModel/MjData, which stay Python's. The
+command's acceptance, Kortex's state machine (counters, modes, faults, the hold torque's fade),
+the noise draws (numpy Generator, in blocks), a wrench's end and every scenario change stay
+here. :class:`~kinova_safe_compliance.sim.reference.ReferenceSimulation` is the same step in
+readable numpy, the definition the core equals bit for bit (test/sim/test_compiled_core.py).
 """
 
 from __future__ import annotations
@@ -28,6 +36,8 @@ import mujoco
 import numpy as np
 
 from kinova_safe_compliance.description import load_spec
+from kinova_safe_compliance.sim._sim_core import PositionLoop as CorePositionLoop
+from kinova_safe_compliance.sim._sim_core import SimCore, finite7
 from kinova_safe_compliance.sim.config import DT, SimConfig
 from kinova_safe_compliance.sim.errors import CommandError, SimulationError
 from kinova_safe_compliance.sim.joint_models import Encoder, JointFriction, TorqueSensor
@@ -38,11 +48,10 @@ from kinova_safe_compliance.sim.scene import ARM_BODIES, build_scene
 from kinova_safe_compliance.sim.sim_api import SimulationApi
 from kinova_safe_compliance.sim.state import STATE_LAYOUT, JointCommand, SimState
 
-__all__ = ["Gen3Simulation"]
+__all__ = ["Gen3Simulation", "checked_command"]
 
 _NO_COMMAND = Result(True, "no command")
 _SIZE = sum(size for _, size in STATE_LAYOUT)
-_SKIP_POS_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 
 
 def _command_problem(torque: np.ndarray, position: np.ndarray, frame_id) -> str | None:
@@ -58,6 +67,22 @@ def _command_problem(torque: np.ndarray, position: np.ndarray, frame_id) -> str 
     if isinstance(frame_id, bool) or not isinstance(frame_id, (int, np.integer)):
         return f"command frame_id must be an integer, got {frame_id!r}"
     return None
+
+
+def checked_command(command, kortex: KortexArm):
+    """(position, torque, frame_id) of a command, or CommandError (counted as rejected)."""
+    try:
+        torque = np.asarray(command.torque, dtype=float)
+        position = np.asarray(command.position, dtype=float)
+        frame_id = command.frame_id
+    except (AttributeError, TypeError, ValueError) as exc:
+        reason = f"malformed command {command!r}: {exc}"
+    else:
+        reason = _command_problem(torque, position, frame_id)
+    if reason is not None:
+        kortex.reject(reason)
+        raise CommandError(reason)
+    return position, torque, int(frame_id)
 
 
 class Gen3Simulation(SimulationApi):
@@ -89,11 +114,13 @@ class Gen3Simulation(SimulationApi):
         self.torque_sensor = TorqueSensor(cfg.torque_sensor, self.spec.large, sensor_rng)
         self.encoder = Encoder(cfg.encoder.resolution, self.spec.continuous)
         self._init_buffers()
+        self._init_core()
         self.data.qpos[:7] = cfg.initial_position
         self._steps = 0
         mujoco.mj_forward(self.model, self.data)
         self._read_sensors()
         self.kortex = KortexArm(cfg.kortex, cfg.position_loop, self.spec, self._buf[:7].copy())
+        self._bind_core()
         self._state = self._snapshot(_NO_COMMAND)
 
     def _init_buffers(self) -> None:
@@ -125,6 +152,26 @@ class Gen3Simulation(SimulationApi):
         rows = self._buf[:28].reshape(4, 7)  # position, velocity, torque, position_true
         self._feedback, self._angles = rows[:3], rows[::3]  # Kortex feedback; [measured; true]
 
+    def _init_core(self) -> None:
+        """The compiled per-step core on this MjModel/MjData and these joint models."""
+        ids, layout, start = self.scene.ids, {}, 0
+        for name, size in STATE_LAYOUT:
+            layout[name], start = start, start + size
+        params = {"first_body": ids[f"body:{ARM_BODIES[0]}"], "n_bodies": len(ARM_BODIES),
+                  "ft_body": ids["body:ft_frame"], "armature": self._armature,
+                  "layout": layout, "buffer_size": _SIZE, **self.friction.core_parameters(),
+                  **self.encoder.core_parameters(), **self.torque_sensor.core_parameters()}
+        shared = {"buffer": self._buf, **self.torque_sensor.core_shared()}
+        # np.tanh through numpy's own loop: the compiled friction equals the reference's.
+        self._core = SimCore(self.model, self.data, params, shared, np.tanh,
+                             self.torque_sensor._refill)
+
+    def _bind_core(self) -> None:
+        """Kortex's arrays into the core, and Kortex's POSITION loop onto the core's M(q)."""
+        self._core.bind_kortex(self.kortex.core_arrays())
+        loop = self.kortex.position_loop
+        self.kortex.position_loop = CorePositionLoop(self._core, loop.kp, loop.kd, loop.tau_max)
+
     # --------------------------------------------------------------------- stepping
     @property
     def state(self) -> SimState:
@@ -144,94 +191,56 @@ class Gen3Simulation(SimulationApi):
             CommandError: if the command's torque or position is not 7 finite values or its
                 frame_id is not an integer; it is counted as rejected and nothing else changes.
         """
+        kortex = self.kortex
         if command is None:
-            self.kortex.miss()
+            kortex.miss()
             result = _NO_COMMAND
         else:
             position, torque, frame_id = self._check_command(command)
-            result = self.kortex.refresh(position, torque, frame_id)
+            result = kortex.refresh(position, torque, frame_id)
             if not result.ok:
-                self.kortex.miss()
-        self._apply_actuators()
-        # Acceleration at x_k with this step's torque, then semi-implicit Euler. mj_Euler equals
-        # the MJCF's implicitfast here: nothing in the model depends on velocity (friction is
-        # an explicit torque), so there is no damping to treat implicitly.
-        mujoco.mj_forwardSkip(self.model, self.data, _SKIP_POS_VEL, 1)
-        mujoco.mj_Euler(self.model, self.data)
+                kortex.miss()
+        # All TORQUE: the core applies the command; else Kortex runs its (compiled) loop.
+        position_loop = kortex.needs_mass_matrix
+        if position_loop:
+            self._apply_actuators()
         self._steps += 1
-        self._forward()
-        self.kortex.update(self._feedback)
+        wrenches = self.scenario.wrench_table(self.time)
+        if wrenches is None:  # a wrench ends at this step: Scenario.write_wrenches removes it
+            self._core.integrate(not position_loop)
+            self._forward()
+            over = self._core.check()
+        else:
+            over = self._core.step(not position_loop, wrenches)
+        kortex.decide(self._feedback, over)
         self._state = self._snapshot(result)
         return self._state
 
     def _check_command(self, command):
+        # Fast path: float64 arrays of 7 finite values and an int frame_id, which
+        # checked_command would return unchanged; anything else goes through it.
         try:
-            torque = np.asarray(command.torque, dtype=float)
-            position = np.asarray(command.position, dtype=float)
-            frame_id = command.frame_id
-        except (AttributeError, TypeError, ValueError) as exc:
-            reason = f"malformed command {command!r}: {exc}"
-        else:
-            reason = _command_problem(torque, position, frame_id)
-        if reason is not None:
-            self.kortex.reject(reason)
-            raise CommandError(reason)
-        return position, torque, int(frame_id)
+            torque, position, frame_id = command.torque, command.position, command.frame_id
+        except Exception:  # noqa: BLE001 - checked_command says what is wrong, or raises it
+            return checked_command(command, self.kortex)
+        if type(frame_id) is int and finite7(torque, position):
+            return position, torque, frame_id
+        return checked_command(command, self.kortex)
 
     def _apply_actuators(self) -> None:
-        mass = None
-        if self.kortex.needs_mass_matrix:
-            mujoco.mj_fullM(self.model, self.data, self._M)
-            mass = self._M[:7, :7]
-        # MuJoCo clamps ctrl to the actuator ctrlrange = RobotSpec.tau_max (same MJCF numbers).
-        self.kortex.actuator_torque(self._qvel, mass, self._ctrl)
+        # Kortex's POSITION loop, compiled, takes M(q) from MuJoCo itself; into ctrl, which
+        # MuJoCo clamps to the actuator ctrlrange = RobotSpec.tau_max (same MJCF numbers).
+        self.kortex.actuator_torque(self._qvel, None, self._ctrl)
 
     def _forward(self) -> None:
-        """Friction at the new velocity, wrenches at the new pose, forward dynamics, sensors."""
-        if self.friction.enabled:
-            np.negative(self.friction.torque(self._qvel, self._friction_torque), out=self._applied)
+        """Wrenches at the new pose, then friction, forward dynamics and sensors (compiled)."""
         if self.scenario.has_wrenches:
             mujoco.mj_kinematics(self.model, self.data)
             self.scenario.write_wrenches(self.time)
-        mujoco.mj_forward(self.model, self.data)
-        self._read_sensors()
+        self._core.forward()
 
     def _read_sensors(self) -> None:
-        self.encoder.measure(self._qpos, self._angles)
-        self._velocity[:] = self._qvel
-        self._acceleration[:] = self._qacc
-        self._motor_torque[:] = self._force
-        out = self._output_torque
-        np.multiply(self._armature, self._qacc, out=out)
-        np.subtract(self._force, out, out=out)
-        if self.friction.enabled:
-            out -= self._friction_torque
-        if self.data.nl:
-            out += self._limit_torque()
-        self._external_torque_into(self._external_torque)
-        np.negative(self._ft_sensor, out=self._ft_wrench)
-        self.torque_sensor.read(out, self._torque)
-
-    def _limit_torque(self) -> np.ndarray:
-        data = self.data
-        rows = slice(data.ne + data.nf, data.ne + data.nf + data.nl)
-        jac = data.efc_J.reshape(data.nefc, self.model.nv)[rows, :7]
-        return jac.T @ data.efc_force[rows]
-
-    def _external_torque_into(self, out: np.ndarray) -> None:
-        # τe_j = cdof_j · Σ_{b beyond joint j} F_b (a serial chain: suffix sums of the spatial
-        # forces, all com-based at the same origin). Beyond the sensor: −cfrc_int of ft_frame.
-        # Usually nothing touches the arm below the sensor: then every joint sees only that.
-        if not np.count_nonzero(self._cfrc_ext):
-            np.matmul(self._cdof, self._cfrc_int_ft, out=out)
-            np.negative(out, out=out)
-            return
-        F, S = self._F, self._S
-        F[:-1] = self._cfrc_ext
-        np.negative(self._cfrc_int_ft, out=F[-1])
-        np.cumsum(F[::-1], axis=0, out=S)
-        np.multiply(self._cdof, S[-1:-8:-1], out=self._FS)
-        self._FS.sum(axis=1, out=out)
+        self._core.read_sensors()
 
     def _snapshot(self, result: Result) -> SimState:
         return SimState(self.time, self._steps, self._buf.copy(), self.kortex.status(), result)
