@@ -3,7 +3,10 @@
 * :mod:`.residual` — the explicit-Euler momentum residual r, a first-order filter of τe (5).
 * :mod:`.fusion` — the matched high-pass on τ_sensor, so that H_r(z) + H_f(z) ≡ 1 (8).
 * :mod:`.sensor_torque` — τ_sensor = Σ J_lᵀ F_l and the equivalent wrench (Jᵀ)⁺ τ̂e.
-* :mod:`.estimator` — :class:`ExternalTorqueEstimator`, one dynamics call per tick.
+* :mod:`.estimator` — :class:`ExternalTorqueEstimator`, one call into the compiled core per tick
+  (``_estimator_core``, csrc/estimation/: dynamics, residual, filter, equivalent wrench).
+* :mod:`.reference` — :class:`~.reference.ReferenceEstimator`, the same sample in readable numpy
+  on :mod:`.residual` and :mod:`.fusion`: the reference the tests hold the compiled core against.
 """
 
 from kinova_safe_compliance.estimation.estimator import EstimatorOutput, ExternalTorqueEstimator

@@ -1,7 +1,13 @@
 """The external-torque estimator: residual (3) + F/T high-pass (6), fused as τ̂e = r + τ_f (7).
 
-One ``update`` per control tick runs ``Gen3Dynamics.compute`` once (the expensive call) and reuses
-its link-side terms for the residual and its kinematics for τ_sensor = Σ J_lᵀ F_l.
+One ``update`` per control tick is one call into the compiled core ``_estimator_core``
+(csrc/estimation/): the Gen3's dynamics in Pinocchio's C++ API (the model of the given
+``Gen3Dynamics``, bit for bit), the residual, the filter and, for the node, the equivalent wrench
+(Jᵀ)⁺τ̂e. Its arithmetic is the numpy reference's, operation by operation, and its matrix products
+are the BLAS/LAPACK routines numpy and scipy run, so it equals
+:class:`~kinova_safe_compliance.estimation.reference.ReferenceEstimator` bit for bit (the tests
+hold it to that). Measured here: ~4 µs a sample (5.3 µs with the equivalent wrench) against
+~15 µs (18.5 µs) for the reference, whose numpy and Pinocchio calls cost ~1 µs each.
 
 The F/T switch is bumpless in both directions, by acting on the high-pass input only:
 
@@ -25,18 +31,19 @@ from typing import NamedTuple
 import numpy as np
 
 from kinova_safe_compliance.description import FRAMES
-from kinova_safe_compliance.estimation.fusion import ComplementaryFilter
-from kinova_safe_compliance.estimation.residual import MomentumResidual
-from kinova_safe_compliance.estimation.sensor_torque import sensor_joint_torque
-from kinova_safe_compliance.estimation.validation import EstimationError, check_gain, check_vector, is_finite
+from kinova_safe_compliance.estimation import _estimator_core
+from kinova_safe_compliance.estimation.validation import EstimationError, check_dt, check_gain
 
 __all__ = ["EstimatorOutput", "ExternalTorqueEstimator"]
+
+#: Relative cut-off of small singular values of the SVD fallback of (Jᵀ)⁺ (numpy.linalg.pinv's).
+EE_RCOND = 1e-10
 
 
 class EstimatorOutput(NamedTuple):
     """One tick of the estimator. Arrays are indexed joint_1..joint_7, in [N.m].
 
-    A named tuple: built every sample, it costs half of a frozen dataclass.
+    A named tuple: built every sample (by the compiled core, as ``tuple.__new__`` does).
 
     Attributes:
         tau_ext: τ̂e = r + τ_filtered (eq. (7)); with the sensor off τ_filtered decays, leaving r.
@@ -57,7 +64,8 @@ class ExternalTorqueEstimator:
     """τ̂e of eq. (7) from joint states, measured joint torques and F/T wrenches.
 
     Args:
-        dynamics: the controller's ``Gen3Dynamics`` model; default: the nominal one.
+        dynamics: the controller's ``Gen3Dynamics`` model; default: the nominal one. The compiled
+            core builds its own Pinocchio model from it (``model_arrays``) and does not call it.
         gain: K_I [1/s] of the residual and the matched filter, 0 < K_I < 1/dt.
         dt: sampling period [s].
         use_ft_sensor: fuse the F/T sensors (True) or return the residual alone (False).
@@ -69,43 +77,50 @@ class ExternalTorqueEstimator:
 
     def __init__(self, dynamics=None, gain: float = 10.0, dt: float = 0.001,
                  use_ft_sensor: bool = True, sensor_frames=("ft_frame",)):
+        from kinova_safe_compliance.dynamics import Gen3Dynamics, model_arrays  # Pinocchio: lazy
         if dynamics is None:
-            from kinova_safe_compliance.dynamics import Gen3Dynamics  # builds Pinocchio: lazy
             dynamics = Gen3Dynamics()
-        self.dynamics = dynamics
+        self._dynamics = dynamics
         self.sensor_frames = tuple(sensor_frames)
         if not self.sensor_frames:
             raise EstimationError("sensor_frames must name at least one frame, got ()")
         unknown = [f for f in self.sensor_frames if f not in FRAMES]
         if unknown:
             raise EstimationError(f"unknown sensor frame(s) {unknown}; frames: {', '.join(FRAMES)}")
-        nv = dynamics.nv
-        self._residual = MomentumResidual(gain, dt, nv)
-        self._filter = ComplementaryFilter(gain, dt, nv)
-        self._use_ft = bool(use_ft_sensor)
-        self._rebase_pending = False
+        dt = check_dt(dt)
+        self._core = _estimator_core.Estimator(model_arrays(dynamics), check_gain(gain, dt), dt,
+                                               bool(use_ft_sensor), list(self.sensor_frames), EstimatorOutput)
+
+    @property
+    def dynamics(self):
+        """The ``Gen3Dynamics`` the core was built from, computed at the last sample's (q, q̇).
+
+        The core does not use it; it is brought to the last sample when read, so that frame
+        queries on it (``sensor_torque.equivalent_wrench``, for one) see that tick's kinematics.
+        """
+        state = self._core.last_state()
+        if state is not None:
+            self._dynamics.compute(*state)
+        return self._dynamics
 
     @property
     def gain(self) -> float:
         """K_I [1/s]."""
-        return self._residual.gain
+        return self._core.gain
 
     @property
     def dt(self) -> float:
         """Sampling period dt [s]."""
-        return self._residual.dt
+        return self._core.dt
 
     @property
     def use_ft_sensor(self) -> bool:
         """Whether the F/T sensors are fused; switching is bumpless (see the module docstring)."""
-        return self._use_ft
+        return self._core.use_ft_sensor
 
     @use_ft_sensor.setter
     def use_ft_sensor(self, value: bool) -> None:
-        value = bool(value)
-        if value and not self._use_ft:
-            self._rebase_pending = True
-        self._use_ft = value
+        self._core.use_ft_sensor = bool(value)  # switched on: the core re-bases on the next sample
 
     def set_residual_gain(self, gain: float) -> None:
         """Change K_I [1/s] live in the residual and the filter, without a jump in τ̂e.
@@ -113,15 +128,11 @@ class ExternalTorqueEstimator:
         Raises:
             EstimationError: on an invalid K_I; the running gain is then unchanged.
         """
-        gain = check_gain(gain, self.dt)  # checked once so that both change or neither
-        self._residual.set_gain(gain)
-        self._filter.set_gain(gain)
+        self._core.set_gain(check_gain(gain, self.dt))
 
     def reset(self) -> None:
         """Restart from sample 0 (p_0 taken again, r = τ_filtered = 0)."""
-        self._residual.reset()
-        self._filter.reset()
-        self._rebase_pending = False
+        self._core.reset()
 
     def update(self, q, v, tau_measured, wrenches=None) -> EstimatorOutput:
         """Advance one tick.
@@ -136,42 +147,28 @@ class ExternalTorqueEstimator:
         Raises:
             EstimationError: on a non-finite or wrongly sized input; the state is then unchanged.
         """
-        q, v, tau = self._check_inputs(q, v, tau_measured)
-        terms = self.dynamics.compute(q, v)
-        if wrenches is None:
-            tau_sensor = np.zeros(self.dynamics.nv)
-        else:
-            tau_sensor = sensor_joint_torque(self.dynamics, self.sensor_frames, wrenches)
-        first = not self._residual.started
-        # τ was checked above and the terms are fresh arrays of the dynamics: no second check.
-        r = self._residual.advance(tau, terms.p, terms.CTv, terms.g)
-        used = self._use_ft and wrenches is not None
-        tau_filtered = self._filter.advance(self._filter_input(used, first, tau_sensor))
-        return EstimatorOutput(tau_ext=r + tau_filtered, r=r, tau_filtered=tau_filtered,
-                               tau_sensor=tau_sensor, sensor_used=used)
+        return self._core.update(q, v, tau_measured, wrenches)
 
-    def _check_inputs(self, q, v, tau_measured):
-        """(q, q̇, τ) as checked float arrays: one conversion and one test for the three, and
-        the per-vector checks (their messages) only when that fails."""
-        nv = self.dynamics.nv
-        try:
-            stacked = np.array((q, v, tau_measured), dtype=float)
-        except (TypeError, ValueError):
-            stacked = None
-        if stacked is not None and stacked.shape == (3, nv) and is_finite(stacked.ravel()):
-            return stacked[0], stacked[1], stacked[2]
-        return (check_vector("q [rad]", q, nv), check_vector("v [rad/s]", v, nv),
-                check_vector("tau_measured [N.m]", tau_measured, nv))
+    def update_with_wrench(self, q, v, tau_measured, wrenches=None, rcond: float = EE_RCOND):
+        """:meth:`update` and the equivalent wrench at the first sensor frame, in one call.
 
-    def _filter_input(self, used: bool, first: bool, tau_sensor: np.ndarray):
-        if not used:
-            return None  # hold: τ_filtered decays with the residual's pole
-        if not first and (self._rebase_pending or not self._filter.started):
-            # Switched on (or a first sensor sample after sample 0): no step in τ̂e.
-            self._filter.rebase(tau_sensor)
-        self._rebase_pending = False
-        return tau_sensor
+        Returns:
+            (EstimatorOutput, F): F = (Jᵀ)⁺τ̂e (f [N], m [N.m]) in the frame's own axes, as
+            ``sensor_torque.equivalent_wrench(dynamics, sensor_frames[0], out.tau_ext)`` gives it.
+
+        Raises:
+            EstimationError: as :meth:`update`; or if τ̂e is not finite (the tick is then taken).
+        """
+        return self._core.update_ee(q, v, tau_measured, wrenches, rcond)
+
+    def equivalent_wrench(self, tau, rcond: float = EE_RCOND) -> np.ndarray:
+        """F = (Jᵀ)⁺τ at the first sensor frame (its own axes) and the last sample's kinematics.
+
+        Raises:
+            EstimationError: if tau is not 7 finite values.
+        """
+        return self._core.equivalent_wrench(tau, rcond)
 
     def __repr__(self) -> str:
         return (f"ExternalTorqueEstimator(gain={self.gain!r}, dt={self.dt!r}, "
-                f"use_ft_sensor={self._use_ft}, sensor_frames={self.sensor_frames})")
+                f"use_ft_sensor={self.use_ft_sensor}, sensor_frames={self.sensor_frames})")

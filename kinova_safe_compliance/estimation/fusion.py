@@ -26,6 +26,10 @@ the same way, so the difference r − l, and hence the exactness of (8), survive
 Several sensors (τ_sensor = Σ_l J_lᵀ F_l): the filter is linear, so one filter on the sum equals the
 sum of one filter per sensor; feed it the sum from
 :func:`~kinova_safe_compliance.estimation.sensor_torque.sensor_joint_torque`.
+
+This class is the readable reference: production runs the same filter in the compiled core
+(csrc/estimation/estimator_core.hpp, ``HighPass``), and the tests hold the two to bit equality
+through :class:`~kinova_safe_compliance.estimation.reference.ReferenceEstimator`.
 """
 
 from __future__ import annotations

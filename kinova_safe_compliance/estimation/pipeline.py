@@ -35,7 +35,6 @@ import numpy as np
 from kinova_safe_compliance.dynamics import DynamicsError
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 from kinova_safe_compliance.estimation.estimator import EstimatorOutput, ExternalTorqueEstimator
-from kinova_safe_compliance.estimation.sensor_torque import equivalent_wrench
 from kinova_safe_compliance.estimation.validation import EstimationError
 from kinova_safe_compliance.rejections import RejectionCounts
 from kinova_safe_compliance.stamp_pairing import StampPairing
@@ -241,9 +240,12 @@ class EstimatorPipeline:
         use_ft = use_ft and not self.wrench_stale
         self.estimator.use_ft_sensor = use_ft  # bumpless both ways, in the core
         fused = use_ft and chosen is not None
+        wrenches = [chosen[1]] if fused else None
         try:
-            out = self.estimator.update(sample.q, sample.v, sample.tau, [chosen[1]] if fused else None)
-            ee = equivalent_wrench(self.estimator.dynamics, self.frame, out.tau_ext) if self._with_ee() else None
+            if self._with_ee():  # one compiled call: τ̂e and (Jᵀ)⁺τ̂e at the sensor frame
+                out, ee = self.estimator.update_with_wrench(sample.q, sample.v, sample.tau, wrenches)
+            else:
+                out, ee = self.estimator.update(sample.q, sample.v, sample.tau, wrenches), None
         except (EstimationError, DynamicsError) as error:
             self.counters.outputs_refused += 1
             self._log("refused", f"estimator refused a joint state: {error}")

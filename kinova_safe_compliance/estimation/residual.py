@@ -24,6 +24,10 @@ link side only: p, Cᵀq̇ and g must be the link-side terms (``DynamicsTerms.p 
 
 Bumpless gain change: ``set_gain`` re-bases the integral, I ← p_{k-1} − p_0 − r_{k-1}/K_I', so that
 K_I'(p_{k-1} − p_0 − I) is still r_{k-1}; from then on r follows the recursion above with K_I'.
+
+This class is the readable reference: production runs the same recursion in the compiled core
+(csrc/estimation/estimator_core.hpp, ``Residual``), operation by operation, and the tests hold
+the two to bit equality through :class:`~kinova_safe_compliance.estimation.reference.ReferenceEstimator`.
 """
 
 from __future__ import annotations

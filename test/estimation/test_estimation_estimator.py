@@ -7,6 +7,7 @@ import pytest
 
 from kinova_safe_compliance.dynamics import Gen3Dynamics
 from kinova_safe_compliance.estimation import EstimationError, ExternalTorqueEstimator
+from kinova_safe_compliance.estimation.reference import ReferenceEstimator
 
 DT = 0.001
 Q0 = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])  # the "home" keyframe
@@ -72,14 +73,17 @@ def test_fused_estimate_is_exact_when_all_force_goes_through_the_sensor(plant_dy
     assert np.max(np.abs(np.array([o.r for o in out]) - tau_e)) > 1.0  # r alone lags far
 
 
-def test_one_dynamics_call_per_update(plant_dyn):
+def test_one_dynamics_call_per_update_in_the_reference_none_in_the_compiled_core(plant_dyn):
+    # The reference reuses one Gen3Dynamics.compute per tick; the compiled core has its own
+    # Pinocchio model and never calls the Python one (it only syncs it when .dynamics is read).
     q, v, tau, wrenches, _ = make_plant(plant_dyn, 5, random_wrench())
-    dyn = Gen3Dynamics()
-    calls = []
-    compute = dyn.compute
-    dyn.compute = lambda *a: calls.append(1) or compute(*a)
-    run(ExternalTorqueEstimator(dyn), q, v, tau, wrenches)
-    assert len(calls) == 5
+    for cls, expected in ((ReferenceEstimator, 5), (ExternalTorqueEstimator, 0)):
+        dyn = Gen3Dynamics()
+        calls = []
+        compute = dyn.compute
+        dyn.compute = lambda *a, compute=compute, calls=calls: calls.append(1) or compute(*a)
+        run(cls(dyn), q, v, tau, wrenches)
+        assert len(calls) == expected, cls
 
 
 def test_gain_change_is_bumpless_with_an_unsensed_torque(plant_dyn):

@@ -12,6 +12,9 @@ from pathlib import Path
 
 import pytest
 
+# The install fixture compiles the three C++ cores: beyond pytest.ini's 300 s on a loaded 2-core host.
+pytestmark = pytest.mark.timeout(1200)
+
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = "kinova_safe_compliance"
 VENV_BIN = Path(sys.executable).parent
@@ -25,6 +28,19 @@ def console_scripts() -> dict[str, str]:
             entries = ast.literal_eval(node.value)
             return dict(tuple(part.strip() for part in e.split("=")) for e in entries)
     raise AssertionError("setup.py has no CONSOLE_SCRIPTS list")
+
+
+def compiled_cores() -> list[str]:
+    """The extension modules of setup.py's CORES dict (keys like f"{PACKAGE}.estimation._estimator_core")."""
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", None) == "CORES":
+            names = []
+            for key in node.value.keys:
+                parts = key.values if isinstance(key, ast.JoinedStr) else [key]
+                names.append("".join(p.value if isinstance(p, ast.Constant) else PACKAGE for p in parts))
+            return names
+    raise AssertionError("setup.py has no CORES dict")
 
 
 def tracked_files() -> list[str]:
@@ -41,8 +57,10 @@ def install(tmp_path_factory):
         (src / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / rel, src / rel)
     env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ['PATH']}")
+    # The build compiles the three C++ cores (Pinocchio, OSQP and MuJoCo headers) one after the
+    # other: minutes on the 2-core host, more under load (240 s timed out with the control core).
     result = subprocess.run([str(VENV_BIN / "colcon"), "build", "--base-paths", "src"], cwd=ws, env=env,
-                            capture_output=True, text=True, timeout=240)
+                            capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr
     return ws / "install" / PACKAGE
 
@@ -94,3 +112,22 @@ def test_installed_package_reads_its_installed_files(install):
 def test_editable_install_puts_console_commands_in_the_venv():
     for name in console_scripts():
         assert (VENV_BIN / name).is_file(), f"{name} missing from {VENV_BIN}: run scripts/setup"
+
+
+@pytest.mark.integration  # builds and runs the install
+def test_installed_package_has_its_compiled_cores_and_runs_the_estimator_s(install):
+    site = next((install / "lib").glob("python3*/site-packages"))
+    for module in compiled_cores():
+        folder, name = module.rsplit(".", 1)
+        built = list((site / folder.replace(".", "/")).glob(f"{name}.*.so"))
+        assert len(built) == 1, (module, built)
+    code = ("import json; from kinova_safe_compliance.estimation import _estimator_core, ExternalTorqueEstimator;"
+            "e = ExternalTorqueEstimator(); out = e.update([0.1] * 7, [0.0] * 7, [0.0] * 7, [[1.0] * 6]);"
+            "print(json.dumps([_estimator_core.__file__, e._core.exact, out.tau_ext.tolist()]))")
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(install), PYTHONPATH=str(site))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=60, cwd=install)
+    assert out.returncode == 0, out.stderr
+    path, exact, tau_ext = json.loads(out.stdout.strip().splitlines()[-1])
+    assert Path(path).is_relative_to(install), path  # the installed build, not the source tree's
+    assert exact and len(tau_ext) == 7
