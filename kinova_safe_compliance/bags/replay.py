@@ -61,8 +61,8 @@ from kinova_safe_compliance.estimation.validation import EstimationError, check_
 
 __all__ = ["COMMAND", "CONTROLLER_INPUTS", "ControllerReplay", "ControllerReplayResult", "ESTIMATOR_INPUTS",
            "ESTIMATOR_OUTPUTS", "EstimatorReplay", "ReplayResult", "compare_commands", "compare_with_recorded",
-           "controller_parameters", "estimator_fingerprint", "estimator_parameters", "is_lockstep", "read_inputs",
-           "replay_controller", "replay_estimator", "write_bag", "write_npz"]
+           "controller_parameters", "estimator_fingerprint", "estimator_parameters", "is_lockstep", "node_parameters",
+           "read_inputs", "replay_controller", "replay_estimator", "write_bag", "write_npz"]
 
 NODE = "torque_estimator"
 JOINT_STATES, WRENCH = "/gen3/joint_states", "/ft_sensor/wrench"
@@ -103,9 +103,14 @@ def _flat(values: dict, prefix: str = "") -> dict:
     return out
 
 
-def _node_parameters(node: str, config, overrides: dict | None) -> dict:
+def node_parameters(node: str, config=None, overrides: dict | None = None) -> dict:
     """A node's parameters: the contract's defaults, then ``config`` (default: the package's
-    ``config/<node>.yaml``), then ``overrides``; each value checked against the contract."""
+    ``config/<node>.yaml``), then ``overrides``; each value checked against the contract. What
+    bringup gives the node (its params files), for the tools that run a node's core without ROS.
+
+    Raises:
+        BagError: an unknown parameter, a value the contract rejects, or an unreadable file.
+    """
     specs = load_contract().parameters(node)
     values = {name: spec.default for name, spec in specs.items()}
     if config is None:
@@ -143,7 +148,7 @@ def estimator_parameters(config: str | Path | None = None, overrides: dict | Non
         BagError: an unknown parameter, a value the contract or K_I·dt < 1 rejects, or an
             unreadable file (the message says which).
     """
-    values = _node_parameters(NODE, config, overrides)
+    values = node_parameters(NODE, config, overrides)
     try:
         check_gain(values["residual_gain"], check_dt(values["dt"]))
     except EstimationError as error:
@@ -574,7 +579,7 @@ def controller_parameters(config: str | Path | None = None, overrides: dict | No
     Raises:
         BagError: an unknown parameter, a value the contract rejects, or an unreadable file.
     """
-    return _node_parameters(CONTROLLER, config, overrides)
+    return node_parameters(CONTROLLER, config, overrides)
 
 
 @dataclasses.dataclass

@@ -1,8 +1,8 @@
 """Offline realtime factor: simulation, estimator and controller stepped in one process, no DDS.
 
 Issue 8's ``offline_realtime_factor`` (target ≥ 20), measured by
-:func:`kinova_safe_compliance.bench.offline_realtime_factor` (what runs in a step: that module's
-docstring). Printed per run: the factor on the wall clock, the same on the steps' thread CPU
+:func:`kinova_safe_compliance.bench.offline_realtime_factor` on the in-process lockstep engine
+that ``scripts/reproduce`` runs (what runs in a step: that module's docstring). Printed per run: the factor on the wall clock, the same on the steps' thread CPU
 time (what the loop would reach with a core to itself: on a loaded machine the wall clock also
 counts the time other processes held the CPU), and per component the time per step [µs]
 (median / p99 / mean, wall clock; and the thread CPU time of the whole step), plus QP fallbacks
@@ -27,7 +27,7 @@ from kinova_safe_compliance.bench.offline import COMPONENTS, offline_realtime_fa
 
 __all__ = ["main"]
 
-LABELS = {"sim": "Gen3Simulation.step", "estimator": "estimator.update",
+LABELS = {"sim": "driver step + F/T record", "estimator": "estimator pipeline",
           "controller": "controller (QP + dynamics)", "cpu": "whole step, thread CPU"}
 
 

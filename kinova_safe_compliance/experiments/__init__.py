@@ -1,13 +1,16 @@
 """The paper's experiments in simulation, run from ``scripts/reproduce <experiment>``.
 
-Each trial runs the whole node graph in lockstep as processes (``bringup``), on a timed scenario
-of the simulated driver, recorded to a rosbag2 bag (``bag_record``); scoring reads the bag. No
-module here imports rclpy: nodes and the recorder are subprocesses.
+Each trial runs on a timed scenario of the simulated driver and leaves a rosbag2 bag that scoring
+reads: by default through the in-process engine (:mod:`kinova_safe_compliance.engine`: the nodes'
+cores in the lockstep graph's order, without DDS), or as the whole node graph in lockstep as
+processes (``bringup``) recorded by ``bag_record`` (``--engine graph``; the demo). No module here
+but :mod:`.live_parameters` imports rclpy: nodes and the recorder are subprocesses.
 
 * :mod:`.cli` — the command line; :mod:`.settings` — ``config/experiments.yaml`` and ``--config``;
   :mod:`.registry` — which experiments exist.
-* :mod:`.trial` — one trial's processes; :mod:`.processes` — ROS domain, ports, clean stops;
-  :mod:`.context` — the loop over trials with a progress bar.
+* :mod:`.trial` — one trial's processes; :mod:`.offline_trial` — one trial in-process;
+  :mod:`.processes` — ROS domain, ports, clean stops; :mod:`.context` — the loop over trials
+  (worker processes, one progress bar).
 * :mod:`.signals` — a bag as aligned arrays, joint torques as end-effector wrenches;
   :mod:`.analysis` — pure metrics (RMSE, windows, statistics).
 * :mod:`.report`, :mod:`.plots` — Markdown, ``results.json``, PNGs.

@@ -2,4 +2,5 @@
 
 from kinova_safe_compliance.experiments.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # not when a worker process of a run imports it
+    raise SystemExit(main())

@@ -30,9 +30,11 @@ from kinova_safe_compliance.experiments.signals import ESTIMATOR_TOPICS, load_es
 from kinova_safe_compliance.experiments.trial import Trial, TrialError
 from kinova_safe_compliance.wire.topics import TOPICS
 
-__all__ = ["DESCRIPTION", "plan", "run"]
+__all__ = ["DESCRIPTION", "ENGINE", "plan", "run"]
 
 DESCRIPTION = "payload, torque mode, gamma stiff -> null-space -> full compliance, pushes, a weight drop"
+#: The demo shows the graph: its γ changes go through the controller's parameter service live.
+ENGINE = "graph"
 
 
 def plan(settings: dict) -> tuple[Trial, list[LiveChange], list[tuple]]:

@@ -21,6 +21,7 @@ own mapping at the measured q (:func:`~kinova_safe_compliance.experiments.signal
 from __future__ import annotations
 
 import datetime
+import functools
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from kinova_safe_compliance.experiments.signals import ESTIMATOR_TOPICS, ee_wren
 from kinova_safe_compliance.experiments.table1 import calibration
 from kinova_safe_compliance.experiments.trial import Trial
 
-__all__ = ["DESCRIPTION", "plan_trial", "run", "score_record"]
+__all__ = ["DESCRIPTION", "plan_trial", "run", "score_record", "score_trial"]
 
 DESCRIPTION = "Fig. 2: r, filtered F/T, fused and raw F/T when a weight is dropped on the sensor, K_I = 0.5 and 10"
 _REST_S = 1.0      # [s] windows where a level is measured: before the drop, before the lift, at the end
@@ -121,23 +122,24 @@ def _extreme(y, t, start):
     return after[np.argmax(np.abs(after))]
 
 
+def score_trial(settings: dict, gains: list, bag, index: int) -> tuple[dict, dict]:
+    """(numbers, plotted series) of the run at K_I = ``gains[index]``; a module function, so that a
+    worker process can score the run it made."""
+    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: a few ms to build
+
+    return score_record(load_estimator_record(bag), settings, gains[index], Gen3Dynamics())
+
+
 def run(ctx: ExperimentContext) -> tuple[dict, str]:
     """Both runs, the figure and the numbers; (results, report Markdown)."""
-    from kinova_safe_compliance.dynamics import Gen3Dynamics
-
-    settings, dynamics = ctx.settings, Gen3Dynamics()
+    settings = ctx.settings
     gains = [float(g) for g in settings["residual_gains"]]
-    series = {}
-
-    def score(bag, index):
-        numbers, series[index] = score_record(load_estimator_record(bag), settings, gains[index], dynamics)
-        return numbers
-
+    score = functools.partial(score_trial, settings, gains)
     outcomes = ctx.run_trials([plan_trial(settings, g) for g in gains], score, keep=set(range(len(gains))))
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise analysis.AnalysisError("fig2 needs every run; failed: " + "; ".join(f"{o.name}: {o.error}" for o in failed))
-    figure = _figure(ctx, gains, series)
+    figure = _figure(ctx, gains, {o.index: o.series for o in outcomes})
     results = {"experiment": "fig2", "runs": [o.metrics for o in outcomes],
                "wall_time_s": {"total": sum(o.wall_time_s for o in outcomes),
                                "per_run": [o.wall_time_s for o in outcomes]},

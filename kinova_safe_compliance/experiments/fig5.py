@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 
 import numpy as np
 
@@ -34,7 +35,8 @@ from kinova_safe_compliance.experiments.signals import frame_positions
 from kinova_safe_compliance.experiments.table1 import calibration
 from kinova_safe_compliance.experiments.trial import Trial
 
-__all__ = ["DESCRIPTION", "SETUPS", "Push", "acceptance", "plan_trial", "pushes", "run", "score_record"]
+__all__ = ["DESCRIPTION", "SETUPS", "Push", "acceptance", "plan_trial", "pushes", "run", "score_record",
+           "score_trial"]
 
 DESCRIPTION = "Fig. 5: 6D-task and joint velocity norms under a weight and pushes, for three compliance set-ups"
 _END_MARGIN_S = 0.01
@@ -141,21 +143,24 @@ def acceptance(setups: dict, settings: dict) -> dict:
     return out
 
 
+def score_trial(settings: dict, bag, index: int) -> tuple[dict, dict]:
+    """(metrics, plotted series) of one set-up's bag; a module function, so that a worker process
+    can score the trial it ran."""
+    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: a few ms to build
+
+    return score_record(motion.load_motion_record(bag), settings, Gen3Dynamics())
+
+
 def run(ctx: ExperimentContext) -> tuple[dict, str]:
     """Run the three set-ups, score, plot; (results, report Markdown)."""
-    from kinova_safe_compliance.dynamics import Gen3Dynamics
     from kinova_safe_compliance.experiments.fig5_report import figure, render_report
 
-    settings, dynamics, series = ctx.settings, Gen3Dynamics(), {}
+    settings = ctx.settings
     if not pushes(settings):
         raise analysis.AnalysisError("fig5: no push ends before end_s: nothing to score")
     trials = [plan_trial(settings, setup) for setup in SETUPS]
-
-    def score(bag, index):
-        metrics, series[SETUPS[index].name] = score_record(motion.load_motion_record(bag), settings, dynamics)
-        return metrics
-
-    outcomes = ctx.run_trials(trials, score, keep=set(range(len(trials))))
+    outcomes = ctx.run_trials(trials, functools.partial(score_trial, settings), keep=set(range(len(trials))))
+    series = {SETUPS[o.index].name: o.series for o in outcomes if o.ok}
     setups = {setup.name: {"gamma_pose": setup.gamma_pose, "gamma_posture": setup.gamma_posture,
                            "payload_kg": float(settings["payload_mass"]) if has_payload(settings, setup) else 0.0,
                            "wall_time_s": o.wall_time_s, **(o.metrics or {})} if o.ok else None

@@ -1,8 +1,8 @@
 """The experiments ``scripts/reproduce`` knows: name → module (imported only when run).
 
 A module listed here exposes ``DESCRIPTION`` (one line) and ``run(ctx) -> (results, report)``
-(see :mod:`kinova_safe_compliance.experiments.context`) and has a section of the same name in
-``config/experiments.yaml``.
+(see :mod:`kinova_safe_compliance.experiments.context`), optionally ``ENGINE`` (the one engine it
+runs on: the demo's is ``graph``), and has a section of the same name in ``config/experiments.yaml``.
 """
 
 from __future__ import annotations

@@ -37,6 +37,7 @@ in q0 with the payload on would remove (torque bias plus the model's gravity err
 from __future__ import annotations
 
 import datetime
+import functools
 
 import numpy as np
 
@@ -51,7 +52,7 @@ from kinova_safe_compliance.experiments.signals import (
 )
 from kinova_safe_compliance.experiments.trial import Trial
 
-__all__ = ["DESCRIPTION", "PAPER", "plan_trial", "run", "score_record", "summarise"]
+__all__ = ["DESCRIPTION", "PAPER", "plan_trial", "run", "score_record", "score_trial", "summarise"]
 
 DESCRIPTION = "Table I / Fig. 3: RMSE of the residual-only and the fused end-effector force, payload fall"
 #: The paper's Table I [N] and the acceptance bound on mean fused / mean residual.
@@ -151,25 +152,25 @@ def _kruskal(a, b) -> dict | None:
     return {"H": float(result.statistic), "p": float(result.pvalue)}
 
 
+def score_trial(settings: dict, example: int, bag, index: int) -> tuple[dict, dict | None]:
+    """(metrics, the series of the example trial, else None) of trial ``index``'s bag; a module
+    function, so that a worker process can score the trial it ran."""
+    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: a few ms to build
+
+    metrics, series = score_record(load_estimator_record(bag), settings, Gen3Dynamics())
+    return metrics, series if index == example else None
+
+
 def run(ctx: ExperimentContext) -> tuple[dict, str]:
     """Run every trial, score, plot; (results, report Markdown)."""
-    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: built once per run
-
     settings = ctx.settings
-    dynamics, kept = Gen3Dynamics(), {}
     example = int(settings["example_trial"])
     trials = [plan_trial(settings, i) for i in range(int(settings["trials"]))]
-
-    def score(bag, index):
-        metrics, series = score_record(load_estimator_record(bag), settings, dynamics)
-        if index == example:
-            kept["series"] = series
-        return metrics
-
-    outcomes = ctx.run_trials(trials, score, keep={example})
+    outcomes = ctx.run_trials(trials, functools.partial(score_trial, settings, example), keep={example})
     results = summarise(outcomes)
     results.update(_run_facts(ctx, trials, outcomes))
-    figures = _figures(ctx, results, kept.get("series"), example)
+    series = next((o.series for o in outcomes if o.index == example and o.ok), None)
+    figures = _figures(ctx, results, series, example)
     return results, render_report(ctx, results, figures)
 
 
@@ -226,9 +227,10 @@ def _table_section(results, st):
     verdict = "meets" if ratio <= PAPER["ratio"] else "misses"
     lines = [
         f"# table1 — force estimation error over {results['trials']} trials (simulation)", "",
-        f"Run {results['created']}: {results['trials']} of {results['trials_requested']} trials completed; wall time "
-        f"{results['wall_time_s']['total']:.0f} s, {results['wall_time_s']['per_trial_mean']:.1f} s per trial "
-        f"(process start-up included) for {st['settle_time_s'] + st['window_s']:g} s of simulation each.",
+        f"Run {results['created']}: {results['trials']} of {results['trials_requested']} trials completed; trial wall "
+        f"time {results['wall_time_s']['total']:.0f} s in all, {results['wall_time_s']['per_trial_mean']:.1f} s per "
+        f"trial (a graph trial's process start-up included) for {st['settle_time_s'] + st['window_s']:g} s of "
+        "simulation each.",
         "", "## Table I", "",
         markdown_table(["RMS error of the end-effector force", "Min.", "Max.", "Avg.", "Std."],
                        [_stat_row("Our method (fused) [N]", s["rmse_fused"]),

@@ -31,6 +31,7 @@ of the driven joint j, q̇⁺_j = fraction · v_max,j the QP's limit (eq. (12)).
 from __future__ import annotations
 
 import datetime
+import functools
 
 import numpy as np
 
@@ -40,7 +41,8 @@ from kinova_safe_compliance.experiments.signals import frame_positions
 from kinova_safe_compliance.experiments.table1 import calibration
 from kinova_safe_compliance.experiments.trial import Trial
 
-__all__ = ["DESCRIPTION", "PAPER", "draw", "overrun_pct", "plan_trial", "row_summary", "run", "score_record"]
+__all__ = ["DESCRIPTION", "PAPER", "draw", "overrun_pct", "plan_trial", "row_summary", "run", "score_record",
+           "score_trial"]
 
 DESCRIPTION = "Table II / Fig. 4: overrun of the QP velocity limit after a weight is caught, with and without tau_hat_e"
 #: The paper's Table II [%] and the issue's acceptance.
@@ -143,26 +145,30 @@ def _plan(settings: dict) -> list[tuple[str, int, float, Trial]]:
     return plan
 
 
+def score_trial(settings: dict, limit: np.ndarray, gains: list, bag, index: int) -> tuple[dict, dict]:
+    """(metrics, plotted series) of trial ``index``'s bag, run at λ_v setting ``gains[index]``; a
+    module function, so that a worker process can score the trial it ran."""
+    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: a few ms to build
+
+    return score_record(motion.load_motion_record(bag), settings, limit,
+                        effective_gain(gains[index], settings.get("controller")), Gen3Dynamics())
+
+
 def run(ctx: ExperimentContext) -> tuple[dict, str]:
     """Run every trial, score, plot; (results, report Markdown)."""
-    from kinova_safe_compliance.dynamics import Gen3Dynamics  # Pinocchio: built once per run
     from kinova_safe_compliance.experiments.table2_report import figures, render_report
 
     settings = ctx.settings
-    dynamics, series = Gen3Dynamics(), {}
     limit = motion.qp_velocity_limit(settings.get("controller"))
     plan = _plan(settings)
     example = int(settings["example_trial"])
-
-    def score(bag, index):
-        row, _, gain, _ = plan[index]
-        metrics, s = score_record(motion.load_motion_record(bag), settings, limit,
-                                  effective_gain(gain, settings.get("controller")), dynamics)
-        series.setdefault(row, []).append(s)
-        return metrics
-
     keep = {k for k, (_, i, _, _) in enumerate(plan) if i == example}
+    score = functools.partial(score_trial, settings, limit, [gain for _, _, gain, _ in plan])
     outcomes = ctx.run_trials([p[3] for p in plan], score, keep=keep)
+    series = {}
+    for (row, _, _, _), outcome in zip(plan, outcomes):
+        if outcome.ok:
+            series.setdefault(row, []).append(outcome.series)
     results = summarise(plan, outcomes, settings, limit)
     results["figure"] = figures(ctx, results, series)
     return results, render_report(ctx, results)

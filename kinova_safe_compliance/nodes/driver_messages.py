@@ -1,10 +1,11 @@
-"""What the gen3_driver node builds besides its ROS interfaces (no logic of their own): messages
-from simulation results, the simulated F/T box from its parameters, the answer timing of steps."""
+"""What the gen3_driver node builds besides its ROS interfaces (no logic of their own): ROS messages
+from simulation results (status, gravity), the answer timing of steps, the services' callbacks.
+The per-step core (simulation, scenario, the simulated F/T box, the 1 kHz messages as bytes) is
+:mod:`kinova_safe_compliance.sim.driver_core`, shared with the in-process engine."""
 
 from __future__ import annotations
 
 import collections
-import hashlib
 import math
 
 import numpy as np
@@ -14,12 +15,10 @@ from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
 from std_msgs.msg import Float64
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
+from kinova_safe_compliance.sim import ArmState, KortexStatus
 
-from kinova_safe_compliance.rdt import SimulatedNetFt, Transducer
-from kinova_safe_compliance.sim import ArmState, KortexStatus, SimConfig
-
-__all__ = ["AnswerTiming", "SensorGravity", "checked", "driver_status", "gravity_message", "kortex_status_message",
-           "sensor_gravity", "sim_request", "simulated_box", "stamp_from_ns", "state_digest", "trigger_service"]
+__all__ = ["AnswerTiming", "SensorGravity", "driver_status", "gravity_message", "kortex_status_message",
+           "sensor_gravity", "sim_request", "stamp_from_ns", "trigger_service"]
 
 _NS = 1_000_000_000
 
@@ -101,34 +100,6 @@ class SensorGravity:
         return gravity_message(sensor_gravity(self._dynamics, position, self.frame), stamp, self.frame)
 
 
-def state_digest(data) -> str:
-    """A short hash of a MuJoCo state's bytes (time, q, q̇ of every body): two lockstep runs of
-    one scenario agree bit for bit exactly when their digests do."""
-    return hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
-                                   for a in (data.time, data.qpos, data.qvel))).hexdigest()[:16]
-
-
-def simulated_box(values: dict, config: SimConfig, ft_step: int) -> SimulatedNetFt:
-    """The simulated Net F/T of the driver's ``ft_box.*`` parameters, its noise and bias from
-    ``config`` and drawn independently of the simulation's (seed ``[config.seed, 0x4154]``).
-
-    Raises:
-        ValueError: the address cannot be bound (the node then stops with that reason).
-    """
-    seed = np.random.SeedSequence([config.seed, 0x4154])
-    transducer = Transducer(counts_per_force=values["ft_box.counts_per_force"],
-                            counts_per_torque=values["ft_box.counts_per_torque"],
-                            noise_std=config.ft_sensor.noise_std(), sensor_bias=config.ft_sensor.sensor_bias(),
-                            rng=np.random.default_rng(seed))
-    try:
-        return SimulatedNetFt(values["ft_box.address"], values["ft_box.port"], transducer=transducer,
-                              ft_sequence_step=ft_step, ft_sequence_start=(-ft_step) % 2**32,
-                              allow_takeover=values["ft_box.allow_takeover"])
-    except OSError as error:
-        raise ValueError(f"cannot bind the simulated F/T box to {values['ft_box.address']}:"
-                         f"{values['ft_box.port']}: {error}") from error
-
-
 class AnswerTiming:
     """Per published state, into a timing log (scripts/bench's rate, latency and deadline hits):
     when it was published [s, monotonic], how long the first command answering it (same stamp)
@@ -179,13 +150,6 @@ def sim_request(msg):
         raise KinovaSafeComplianceError(f"needs [mass kg, height m], got {list(msg.data)}", cause="length")
     mass, height = msg.data
     return (lambda sim: sim.drop_weight(mass, height)), f"drop {mass} kg from {height} m"
-
-
-def checked(result):
-    """``result``, or ValueError with its message when it is a failed Kortex call (so it is logged)."""
-    if getattr(result, "ok", True) is False:
-        raise ValueError(result.message)
-    return result
 
 
 def trigger_service(name: str, call, logger):

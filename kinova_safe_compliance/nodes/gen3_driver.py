@@ -1,8 +1,10 @@
 """The ``gen3_driver`` node: the simulated Gen3, behaving like Kinova's Kortex API in torque mode.
 
-A thin adapter around :class:`~kinova_safe_compliance.sim.Gen3Simulation` (MuJoCo, Kortex-like
-actuators and safeties, the reality gap) that also hosts a simulated ATI Net F/T box speaking RDT
-over UDP, fed with the simulated wrench. Timing (parameter ``clock_mode``):
+A thin adapter around :class:`~kinova_safe_compliance.sim.driver_core.DriverCore` (the
+:class:`~kinova_safe_compliance.sim.Gen3Simulation` with MuJoCo, Kortex-like actuators and
+safeties, the reality gap, and the timed scenario) that also hosts a simulated ATI Net F/T box
+speaking RDT over UDP, fed with the simulated wrench. The in-process lockstep engine
+(:mod:`kinova_safe_compliance.engine`) steps the same core. Timing (parameter ``clock_mode``):
 
 * ``realtime``: one step per 1 ms of wall time with the newest command (absolute deadlines, so
   the average rate stays 1 kHz); a tick with no new command is counted as missed, a command that
@@ -38,26 +40,22 @@ from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
-from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, JointStateIO, qos_for, run_node
+from kinova_safe_compliance.nodes.common import ContractParameters, JointStateError, qos_for, run_node
 from kinova_safe_compliance.nodes.common.inputs import checked_subscription
 from kinova_safe_compliance.nodes.common.spin import HotPublisher, hot_group
 from kinova_safe_compliance.nodes.common.timing import TimingLog
 from kinova_safe_compliance.nodes.driver_messages import (
-    AnswerTiming, SensorGravity, checked, driver_status, sim_request, simulated_box, stamp_from_ns, state_digest,
-    trigger_service)
+    AnswerTiming, SensorGravity, driver_status, sim_request, stamp_from_ns, trigger_service)
 from kinova_safe_compliance.rejections import RejectionCounts
-from kinova_safe_compliance.sim import Gen3Simulation, JointCommand, SimConfig, parameter_specs
+from kinova_safe_compliance.sim import JointCommand
+from kinova_safe_compliance.sim.driver_core import FT_STEP, DriverCore, DriverMessages, simulated_box, stamp_ns
 from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate
-from kinova_safe_compliance.sim.schedule import ScenarioSchedule
-from kinova_safe_compliance.wire import WrenchIO
 from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["Gen3DriverNode", "main"]
 
 NAME = "gen3_driver"
 _NS = 1_000_000_000
-_STEP_NS = 1_000_000  # 1 ms: the simulation step [ns]
-_FT_STEP = 7          # ft_sequence per step: a Net F/T samples at 7 kHz
 _WATCH_S = 0.001      # lockstep: period of the start gate / republish / timeout checks [s]
 
 # Topics: names, types and QoS from the contract.
@@ -85,21 +83,19 @@ class Gen3DriverNode(Node):
         self.params = ContractParameters(self, NAME)
         values = self.params.values
         try:
-            config = SimConfig.from_dict({s.key: values[s.key] for s in parameter_specs()})
-            self.sim = Gen3Simulation(config)
-            self.schedule = ScenarioSchedule.from_file(values["scenario_file"]) if values["scenario_file"] \
-                else ScenarioSchedule()
+            self.core = DriverCore(values, log=self._log)
         except KinovaSafeComplianceError as error:  # run_node reports ValueError without a traceback
             raise ValueError(str(error)) from error
+        self.sim, self.schedule = self.core.sim, self.core.schedule
         self.lockstep = values["clock_mode"] == "lockstep"
         self.spin_mode, self.realtime_priority = values["spin_mode"], values["realtime_priority"]
         # Per step: when it was published, how long its first answer took, whether in time.
         self.timing = AnswerTiming(TimingLog(values["timing_log_file"], ("step_s", "latency_us", "on_time")))
-        self.io = JointStateIO()
-        self.box = simulated_box(values, self.sim.effective_config, _FT_STEP) if values["ft_box.enabled"] else None
+        self.messages = DriverMessages(_CONTRACT.topic(TRUE_WRENCH)["frame_id"])
+        self.io = self.messages.io
+        self.box = simulated_box(values, self.sim.effective_config, FT_STEP) if values["ft_box.enabled"] else None
         self.rejections = RejectionCounts()
         self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0}
-        self._faults_logged = 0  # Kortex's fault count when the last latched fault was logged
         self._newest: JointCommand | None = None
         self._awaiting_ns: int | None = None  # stamp of the published state awaiting its command
         self.gate = LockstepGate(time.monotonic(), values["lockstep_start_settle_s"],
@@ -120,7 +116,6 @@ class Gen3DriverNode(Node):
         self._gravity = SensorGravity(_CONTRACT.topic(GRAVITY)["frame_id"])
         self._truth = values["publish_ground_truth"]
         if self._truth:
-            self._ft_truth_io = WrenchIO(_CONTRACT.topic(TRUE_WRENCH)["frame_id"])
             self._pub_tau_e, self._pub_ft = pub(*_endpoint(TRUE_TAU_E)), pub(*_endpoint(TRUE_WRENCH))
         command_type, _, command_qos = _endpoint(COMMAND)
         self.hot_subscriptions = [sub(command_type, COMMAND, self._on_command, command_qos,
@@ -177,8 +172,11 @@ class Gen3DriverNode(Node):
             ready = self._graph_ready()
         action = gate.tick(time.monotonic(), ready, self.params.values["lockstep_timeout_s"])
         if action is GateAction.PUBLISH_FIRST:
-            self._apply_due()
-            self._publish(self.sim.state)
+            state = self.core.first_state()
+            if state is None:
+                self._end()
+            elif self.context.ok():
+                self._publish(state)
         elif action is GateAction.REPUBLISH:  # late joiners (best-effort QoS) still get state 0
             if self.box is not None:  # and its F/T record: a reader that matched late lost it
                 self.box.poll()
@@ -206,27 +204,34 @@ class Gen3DriverNode(Node):
         return streaming and self._pub_state.get_subscription_count() >= values["lockstep_min_subscribers"]
 
     # ---------------------------------------------------------------------- stepping
-    def _step(self, command: JointCommand | None) -> None:
+    def _step(self, command) -> None:
         self.params.take_changes()  # only lockstep_timeout_s is dynamic; read from values
-        state = self.sim.step(command)
-        if state.kortex.counters.faults != self._faults_logged:
-            self._log_fault(state)
-        if self._apply_due():
-            state = self.sim.state  # refreshed by the scenario change
-        if not self.context.ok():  # the scenario ended
+        state = self.core.step(command)
+        if state is None:  # the scenario ended
+            self._end()
             return
-        self.counters["steps"] += 1
+        if not self.context.ok():
+            return
+        self.counters["steps"] = self.core.steps
         self._publish(state)
 
-    def _log_fault(self, state) -> None:
-        """One line when a fault latches: which joints, which cause, and how to recover."""
-        self._faults_logged = state.kortex.counters.faults
-        self.get_logger().error(
-            f"fault at t = {state.time:.3f} s: {state.kortex.fault_summary()}; the arm stops where it is "
-            "(IN_FAULT, position hold): call ~/clear_faults, then ~/start_torque_mode")
+    def _end(self) -> None:
+        """The scenario's ``end`` action: the last counts on /diagnostics, then stop (exit code 0)."""
+        self.publish_final_report()
+        self.context.try_shutdown()
+
+    def _log(self, kind: str, text: str) -> None:
+        """The core's lines: faults at ERROR, refused scenario changes at WARN, the rest at INFO
+        (one call site per severity: rclpy refuses a call site that changes it)."""
+        if kind == "fault":
+            self.get_logger().error(text)
+        elif kind == "refused":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _publish(self, state) -> None:
-        stamp = stamp_from_ns(state.step * _STEP_NS) if self.lockstep else self.get_clock().now().to_msg()
+        stamp = stamp_from_ns(stamp_ns(state)) if self.lockstep else self.get_clock().now().to_msg()
         if self.box is not None:
             self.box.poll()
             self.box.publish(state.ft_wrench)
@@ -239,18 +244,16 @@ class Gen3DriverNode(Node):
             self._pub_gravity.publish(self._gravity.message(state.position, stamp))
         if self._truth:  # simulation-only topics: skipped while nobody listens (~40 µs each)
             if self._pub_tau_e.get_subscription_count():
-                self._pub_tau_e.publish(self.io.encode(stamp, effort=state.external_torque))
+                self._pub_tau_e.publish(self.messages.external_torque(state, stamp))
             if self._pub_ft.get_subscription_count():
-                self._pub_ft.publish(self._ft_truth_io.encode(stamp, state.ft_wrench.tolist()))
+                self._pub_ft.publish(self.messages.ft_wrench(state, stamp))
         self._awaiting_ns = _ns(stamp)
         if self.gate is not None:
             self.gate.published(time.monotonic())
 
     def _state_message(self, state, stamp=None) -> bytes:
         """The JointState of ``state`` as CDR bytes (kinova_safe_compliance.wire)."""
-        if stamp is None:
-            stamp = stamp_from_ns(state.step * _STEP_NS)
-        return self.io.encode(stamp, position=state.position, velocity=state.velocity, effort=state.torque)
+        return self.messages.joint_state(state, stamp_from_ns(stamp_ns(state)) if stamp is None else stamp)
 
     # --------------------------------------------------------------------- callbacks
     def _on_command(self, msg) -> None:
@@ -261,29 +264,22 @@ class Gen3DriverNode(Node):
         except JointStateError as error:
             self._reject(COMMAND, error)
             return
-        command = JointCommand(torque=torque, position=position, frame_id=self.counters["steps"] % 65536)
-        stamp_ns = _ns(msg.header.stamp)
-        answers = stamp_ns == self._awaiting_ns
+        command = self.core.command(position, torque)
+        answered_ns = _ns(msg.header.stamp)
+        answers = answered_ns == self._awaiting_ns
         if not answers:
             self.counters["late"] += 1
-        self.timing.answered(stamp_ns, answers, time.monotonic_ns())
+        self.timing.answered(answered_ns, answers, time.monotonic_ns())
         if not self.lockstep:
             self._newest = command
         elif answers and self.gate.on_answer():
             self._step(command)
 
-    def _apply_due(self) -> bool:
-        """Apply the scenario actions due at the current time (before the next step)."""
-        actions = self.schedule.due(self.sim.time, self.sim.dt)
-        for action in actions:
-            if action.action == "end":  # the scenario is over: stop the node, exit code 0
-                self.get_logger().info(f"scenario ended at t = {self.sim.time:.3f} s, "
-                                       f"state digest {state_digest(self.sim.data)}")
-                self.publish_final_report()
-                self.context.try_shutdown()
-                return False
-            self._scenario(lambda: checked(action.apply(self.sim)), f"scheduled {action.action} {action.args}")
-        return bool(actions)
+    def _apply_due(self) -> None:
+        """Realtime: apply the scenario actions due at the start, ending at once on ``end``."""
+        self.core.apply_due()
+        if self.core.ended:
+            self._end()
 
     def _reject(self, topic: str, error) -> None:
         """Counts (per topic and cause) and logs, at most once a second, a rejected message."""
@@ -298,20 +294,9 @@ class Gen3DriverNode(Node):
         except KinovaSafeComplianceError as error:
             self._reject(topic, error)
             return
-        self._scenario(lambda: change(self.sim), what, topic)
-
-    def _scenario(self, action, what: str, topic: str | None = None) -> None:
-        """Apply a scenario change; one refused (a value out of range, a body that does not
-        exist) is logged, and, requested on ``topic``, counted as that topic's rejection."""
-        try:
-            action()
-        except (KinovaSafeComplianceError, ValueError) as error:
-            if topic is not None:
-                self._reject(topic, error)
-            else:
-                self.get_logger().warning(f"{what} refused: {error}")
-            return
-        self.get_logger().info(f"/sim: {what} at t = {self.sim.time:.3f} s")
+        error = self.core.apply(lambda: change(self.sim), what)  # refused: counted as the topic's rejection
+        if error is not None:
+            self._reject(topic, error)
 
     # ------------------------------------------------------------------------ status
     def _status(self):

@@ -4,6 +4,8 @@ A thin adapter around :class:`~kinova_safe_compliance.rdt.RdtClient`: it starts 
 publishes each record as a ``geometry_msgs/WrenchStamped`` in ``frame_id``, serves ``~/bias`` and
 reports on ``/diagnostics``. :class:`~kinova_safe_compliance.rdt.stream_policy.StreamPolicy`
 decides the start gate, the silence checks, the re-sent starts and the link events it logs;
+:mod:`~kinova_safe_compliance.rdt.wrench_output` which records are published or withheld, and
+their stamps (the in-process lockstep engine calls it too);
 :class:`~kinova_safe_compliance.rdt.tool_gravity.ToolGravity` removes a tool's weight.
 
 * Receiving. rclpy cannot wait on a file descriptor, so a reader thread blocks in ``select`` on the
@@ -43,6 +45,7 @@ from kinova_safe_compliance.rdt import RdtClient, RdtError, StatusLevel
 from kinova_safe_compliance.rdt.sequence_clock import SequenceClock
 from kinova_safe_compliance.rdt.stream_policy import StreamPolicy, StreamRates, silence_reason
 from kinova_safe_compliance.rdt.tool_gravity import ToolGravity, com_reason, tool_gravity_wrench
+from kinova_safe_compliance.rdt.wrench_output import publishable_wrench, records_to_publish, sequence_stamp
 from kinova_safe_compliance.rejections import RejectionCounts
 from kinova_safe_compliance.wire import WrenchIO
 from kinova_safe_compliance.wire.topics import TOPICS
@@ -51,7 +54,6 @@ __all__ = ["Counters", "WrenchPublisherNode", "main", "tool_gravity_wrench"]
 
 NAME = "wrench_publisher"
 WRENCH, GRAVITY, DIAGNOSTICS = TOPICS.ft_sensor.wrench, TOPICS.ft_sensor.gravity, TOPICS.diagnostics
-_NS = 1_000_000_000
 _HOUSEKEEPING_PERIOD = 0.02  # [s] silence checks; well below any sensible silence_timeout_s
 _SELECT_TIMEOUT = 0.05  # [s] the reader looks at the stop flag at least this often
 _LEVELS = {level: getattr(DiagnosticStatus, level.name) for level in StatusLevel}  # OK, WARN, ERROR
@@ -182,21 +184,15 @@ class WrenchPublisherNode(Node):
             self._last_sample = samples[-1]
             # poll_period_s = 0 republishes every record, also those of a burst (a late wake-up
             # of this thread finds two or three); > 0 publishes the newest of each drain.
-            for sample in samples if self._poll_period == 0.0 else samples[-1:]:
+            for sample in records_to_publish(samples, self._poll_period):
                 self._handle(sample, now)
         return True
 
     def _handle(self, sample, now: float) -> None:
-        if sample.status.level is StatusLevel.ERROR:
-            self.counters.fault_withheld += 1
-            return
-        values = self._params.values  # one consistent snapshot: the callback swaps the dict
-        wrench = self._tool.compensate(sample.wrench, values["tool_mass_kg"], values["tool_com_m"], now,
-                                       values["silence_timeout_s"])
-        if wrench is None:
-            self.counters.uncompensated_withheld += 1
-        elif not np.all(np.isfinite(wrench)):
-            self.counters.non_finite_withheld += 1
+        # one consistent snapshot of the parameters: the callback swaps the dict
+        wrench, withheld = publishable_wrench(sample, self._tool, self._params.values, now)
+        if withheld is not None:
+            setattr(self.counters, withheld, getattr(self.counters, withheld) + 1)
         else:
             self._publish(wrench, sample.ft_sequence)
 
@@ -204,7 +200,7 @@ class WrenchPublisherNode(Node):
         if self._sequence_clock is None:
             stamp = self.get_clock().now().to_msg()
         else:
-            sec, nanosec = divmod(self._sequence_clock.stamp_ns(ft_sequence), _NS)
+            sec, nanosec = sequence_stamp(self._sequence_clock, ft_sequence)
             stamp = Time(sec=sec, nanosec=nanosec)
         self._pub.publish(self._wire.encode(stamp, wrench.tolist()))  # finite: checked upstream
         self.counters.published += 1

@@ -1,27 +1,35 @@
-"""The offline loop of issue 8's offline_realtime_factor: what it runs, not how fast (that is scripts/bench_offline)."""
+"""The loop of issue 8's offline_realtime_factor, the in-process lockstep engine: what it runs, not how
+fast (that is scripts/bench_offline)."""
 
 import numpy as np
 import pytest
 
-from kinova_safe_compliance.bench import OfflineLoop, offline_realtime_factor
+from kinova_safe_compliance.bags import read_bag
+from kinova_safe_compliance.bench import offline_realtime_factor
+from kinova_safe_compliance.bench.offline import SCENARIO
+from kinova_safe_compliance.engine import LockstepEngine, Recording, lockstep_parameters
+from kinova_safe_compliance.wire.topics import TOPICS
+
+pytestmark = pytest.mark.integration  # the engine's F/T path: loopback UDP
+
+COMMAND = TOPICS.gen3.joint_command
 
 
-def _run(steps, **kwargs):
-    loop = OfflineLoop(**kwargs)
-    taus = []
-    for _ in range(steps):
-        loop.step()
-        taus.append(loop.tau.copy())
-    return np.array(taus), loop
+def _commands(tmp_path, name: str, share_dynamics: bool):
+    recording = Recording(tmp_path / name, [COMMAND])
+    engine = LockstepEngine(lockstep_parameters(), recording, scenario=[*SCENARIO, {"t": 1.1, "action": "end"}],
+                            share_dynamics=share_dynamics)
+    assert engine.run() == 1100
+    return read_bag(recording.close())[COMMAND].values["effort"], engine
 
 
-def test_sharing_the_dynamics_changes_no_bit():
+def test_sharing_the_dynamics_changes_no_bit(tmp_path):
     """Estimator and controller on one Gen3Dynamics (terms computed once a step) command exactly what they
     command with one model each, through the payload attached at 1 s."""
-    shared, loop = _run(1100, share_dynamics=True)
-    separate, _ = _run(1100, share_dynamics=False)
+    shared, engine = _commands(tmp_path, "shared", True)
+    separate, _ = _commands(tmp_path, "separate", False)
     assert shared.tobytes() == separate.tobytes()
-    assert loop.controller.fallbacks == 0 and loop.sim.kortex_status().counters.faults == 0
+    assert engine.controller.counters.fallbacks == 0 and engine.driver.sim.kortex_status().counters.faults == 0
     assert np.abs(shared[-1] - shared[900]).max() > 1.0  # the payload changed the command
 
 

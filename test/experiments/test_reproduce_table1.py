@@ -1,9 +1,10 @@
 """End to end: ``python -m kinova_safe_compliance.experiments table1`` with two short trials.
 
-The real graph (driver, wrench publisher, estimator, QP controller) runs twice in lockstep with a
-recorder; the test checks the run folder (report, results.json schema, PNGs), that it took less
-than 90 s, and that no process of the run outlives it. Its ROS domain is one of its own
-(``private_domain_id``), so it never sees the rest of the session's nodes.
+On each engine: the real graph (driver, wrench publisher, estimator, QP controller) runs twice in
+lockstep with a recorder (``--engine graph``), or the in-process engine runs the same cores
+(``--engine offline``, the default); the test checks the run folder (report, results.json schema,
+PNGs), that it took less than 90 s, and that no process of the run outlives it. Its ROS domain is
+one of its own (``private_domain_id``), so it never sees the rest of the session's nodes.
 """
 
 import json
@@ -30,15 +31,16 @@ BUDGET_S = 90.0
 
 @pytest.mark.slow
 @pytest.mark.timeout(BUDGET_S + 30)
-def test_table1_two_short_trials_write_a_complete_report(tmp_path, spawn):
+@pytest.mark.parametrize("engine", ["graph", "offline"])
+def test_table1_two_short_trials_write_a_complete_report(tmp_path, spawn, engine):
     config = tmp_path / "small.yaml"
     config.write_text(SMALL)
     out = tmp_path / "run"
     domain = private_domain_id()
     start = time.monotonic()
     done = spawn([sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "2",
-                  "--config", str(config), "--out", str(out), "--domain-id", str(domain), "--no-progress"],
-                 stderr=subprocess.PIPE)
+                  "--config", str(config), "--out", str(out), "--domain-id", str(domain), "--no-progress",
+                  "--engine", engine], stderr=subprocess.PIPE)
     stdout, stderr = done.communicate(timeout=BUDGET_S)
     elapsed = time.monotonic() - start
     assert done.returncode == 0, stdout + stderr
@@ -46,7 +48,7 @@ def test_table1_two_short_trials_write_a_complete_report(tmp_path, spawn):
     assert stdout.strip().splitlines()[-1] == str(out)  # the folder is printed last
 
     results = json.loads((out / "results.json").read_text())
-    assert results["trials"] == 2 and results["failed"] == []
+    assert results["trials"] == 2 and results["failed"] == [] and results["engine"] == engine
     for key in ("rmse_residual", "rmse_fused"):
         assert len(results[key]) == 2 and all(math.isfinite(x) and x > 0 for x in results[key])
     assert math.isfinite(results["ratio_fused_to_residual"]) and results["ratio_fused_to_residual"] > 0
@@ -56,6 +58,7 @@ def test_table1_two_short_trials_write_a_complete_report(tmp_path, spawn):
     assert [t["seed"] for t in results["per_trial"]] == [1, 2]
 
     report = (out / "report.md").read_text()
+    assert f"\nEngine: {engine} — " in report
     assert "| Our method (fused) [N] |" in report and "Mean fused / mean residual" in report
     assert "torque_sensor.bias_std_large" in report  # the reality gap is stated
     for png in ("table1_rmse_histogram.png", "table1_example_trial.png"):
@@ -75,7 +78,7 @@ def test_sigterm_stops_the_running_trial_and_its_processes(tmp_path, spawn):
     domain = private_domain_id()
     out = tmp_path / "run"
     proc = spawn([sys.executable, "-m", "kinova_safe_compliance.experiments", "table1", "--trials", "3",
-                  "--out", str(out), "--domain-id", str(domain), "--no-progress"])
+                  "--out", str(out), "--domain-id", str(domain), "--no-progress", "--engine", "graph"])
     log = out / "trials" / "trial_000" / "bringup.log"
     deadline = time.monotonic() + 40.0
     while time.monotonic() < deadline and "graph up" not in (log.read_text() if log.is_file() else ""):

@@ -1,10 +1,11 @@
 """End to end: ``python -m kinova_safe_compliance.experiments table2`` and ``fig5`` on short settings.
 
-The real graph runs in lockstep with a recorder, as in test_reproduce_table1.py: each test checks
-the run folder (report, results.json, PNG, kept bags) and that no process of its ROS domain (one
-of its own: ``private_domain_id``) outlives the run. fig5's short run keeps the protocol's elbow
-push, so it also checks the issue's null-space-compliance acceptance through the whole graph,
-reality gap on.
+On the default engine (offline: the graph's cores in one process, which
+test/engine/test_engine_vs_graph.py holds to the graph bit for bit), as in test_reproduce_table1.py:
+each test checks the run folder (report, results.json, PNG, kept bags) and that no process of its
+ROS domain (one of its own: ``private_domain_id``) outlives the run. fig5's short run keeps the
+protocol's elbow push, so it also checks the issue's null-space-compliance acceptance through the
+whole loop, reality gap on.
 """
 
 import json

@@ -9,7 +9,8 @@ layer and imports only units of its own layer or below::
     2 cores     description, dynamics, sim, rdt, estimation, control,  none
                 stamp_pairing; the pipelines (estimation/pipeline.py,
                 control/pipeline.py) on top of their core's modules
-    3 replay    bags: reads bags, replays the pipelines offline        none
+    3 replay    bags: reads bags, replays the pipelines offline;       none
+                engine: the lockstep graph's cores in one process
     4 adapters  nodes, tools, experiments, bench                       nodes/, tools/, ROS_MODULES
 
 That is wire -> cores -> pipelines -> nodes / tools / experiments (the design's §9).
@@ -49,7 +50,7 @@ LAYERS = {
     "base": ("errors", "resources", "contract", "contract_doc", "rejections", "ros_domain", "timing_modes"),
     "wire": ("wire",),
     "cores": ("description", "dynamics", "sim", "rdt", "estimation", "control", "stamp_pairing"),
-    "replay": ("bags",),
+    "replay": ("bags", "engine"),
     "adapters": ("nodes", "tools", "experiments", "bench"),
 }
 ROS = ("rclpy", "rosidl", "sensor_msgs", "geometry_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",
