@@ -40,15 +40,27 @@ CORES = {
 }
 
 
+def _core_libraries(folder: str) -> tuple:
+    """(shared libraries, their folders) one core alone links: the control core's DAQP, the
+    daqp wheel's own module, which exports DAQP's C API (csrc/control/daqp_abi.hpp)."""
+    if folder != "csrc/control":
+        return [], []
+    _package_dir("daqp")  # exits with the setup hint if the wheel is missing
+    daqp = Path(importlib.util.find_spec("daqp").origin)  # the module file itself, daqp.cpython-*.so
+    return [str(daqp)], [str(daqp.parent)]
+
+
 def core_extension(name: str, folder: str) -> Pybind11Extension:
     """One per-step core in C++17, compiled against what the pinned wheels ship.
 
     Pinocchio's headers and libraries (``cmeel.prefix`` of ``pin``), Eigen (``cmeel-eigen``),
     OSQP's C API (the ``osqp`` wheel's own library and headers, so the solver is the one the
-    Python binding runs) and MuJoCo's C API (the ``mujoco`` wheel's library and headers).
+    Python binding runs) and MuJoCo's C API (the ``mujoco`` wheel's library and headers); the
+    control core also DAQP's C API (the ``daqp`` wheel's module, no headers: _core_libraries).
     """
     prefix = _package_dir("pinocchio").parents[3]  # cmeel.prefix/lib/python3.X/site-packages/pinocchio
     osqp, mujoco = _package_dir("osqp"), _package_dir("mujoco")
+    own_objects, own_dirs = _core_libraries(folder)
     return Pybind11Extension(
         name,
         sorted(glob(f"{folder}/*.cpp")),
@@ -62,8 +74,9 @@ def core_extension(name: str, folder: str) -> Pybind11Extension:
                        ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None), ("NDEBUG", None)],
         library_dirs=[str(prefix / "lib")],
         libraries=["pinocchio_default"],
-        extra_objects=[str(next(osqp.glob("ext_builtin*.so"))), str(next(mujoco.glob("libmujoco.so*")))],
-        runtime_library_dirs=[str(prefix / "lib"), str(osqp), str(mujoco)],
+        extra_objects=[str(next(osqp.glob("ext_builtin*.so"))), str(next(mujoco.glob("libmujoco.so*"))),
+                       *own_objects],
+        runtime_library_dirs=[str(prefix / "lib"), str(osqp), str(mujoco), *own_dirs],
         extra_compile_args=["-O2"],
         cxx_std=17,
     )

@@ -1,5 +1,10 @@
 """Time the QP motion generator per 1 ms tick on a realistic trajectory (no ROS).
 
+What is timed is the controller's compiled tick (``control._controller_core``, driven through
+:class:`~kinova_safe_compliance.control.compiled.CompiledCore` as ControllerPipeline drives it),
+each stage measured from Python as the node calls it; ``--path reference`` times the readable
+Python reference (ControlState, build_qp, QPSolver, compute_torque) instead, for comparison.
+
 The tool frame follows a horizontal circle (feedforward pose, twist and acceleration) while a
 posture task holds the null space, with torque, velocity and joint-limit constraints, a mild
 external push and γ ramps; gains, weights and limits are the shipped ones
@@ -7,8 +12,10 @@ external push and γ ramps; gains, weights and limits are the shipped ones
 and γ is stepped only while a ramp runs, as the node does. The
 loop is closed through Pinocchio forward dynamics with the motor-side inertia,
 q̈ = M_motor⁻¹(τʳ − C q̇ − g + τe); the simulation is not timed. Printed per tick [µs], as
-median / p90 / p99 / max: the dynamics update (ControlState.update), the QP part (target and γ
-updates, build_qp, QPSolver.solve, τʳ by eq. (10)) and its stages, both together (issue 6:
+median / p90 / p99 / max: the dynamics update, the QP part (target and γ updates, the QP build,
+its solve, τʳ by eq. (10)) and its stages, both together, the whole tick as one call
+(``tick``: the compiled update + solve, the figure issue #17 asks ≤ 50 µs p50, ≤ 100 µs p99 of;
+the compiled stages build/solve/τʳ are timed inside the core) (issue 6:
 median < 200 µs, p99 < 500 µs), the thread CPU time of both, the solver's own time; plus the
 solver's iterations and any failures. ``--solver daqp`` times the loop with the DAQP back-end
 instead of OSQP. With ``--repeat R`` the run is repeated R times (fresh controller each time)
@@ -25,7 +32,7 @@ QPSolver.solve call, data conversion included; the solutions are compared with a
 (DAQP's exact active-set solution, checked against OSQP at 1e-10).
 
 Usage: scripts/bench_qp [--steps N] [--warmup N] [--repeat R] [--solver osqp|daqp]
-                        [--json FILE] [--compare-solvers]
+                        [--path compiled|reference] [--json FILE] [--compare-solvers]
 """
 
 from __future__ import annotations
@@ -38,8 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
-from kinova_safe_compliance.bench.offline import node_parameters
-from kinova_safe_compliance.control import NoSolutionFound, QPProblem, QPSolver, build_qp, compute_torque, fallback_torque
+from kinova_safe_compliance.bags.replay import node_parameters
+from kinova_safe_compliance.control import (ControlError, NoSolutionFound, QPProblem, QPSolver, SolveResult, build_qp,
+                                            compute_torque, fallback_torque)
+from kinova_safe_compliance.control import _controller_core
+from kinova_safe_compliance.control.compiled import CompiledCore, _osqp_options
 from kinova_safe_compliance.control.pipeline import GAMMAS, from_parameters
 
 __all__ = ["Circle", "Push", "main", "run"]
@@ -48,11 +58,12 @@ Q0 = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
 RADIUS, OMEGA = 0.05, 2.0 * np.pi * 0.5  # [m], [rad/s]
 STAGES = ("dyn", "targets", "build", "solve", "torque")
 LABELS = {
-    "dyn": "dynamics (ControlState.update)",
+    "dyn": "dynamics (update)",
     "targets": "  targets + γ ramp",
-    "build": "  build_qp",
-    "solve": "  QPSolver.solve",
+    "build": "  QP build (eq. 24)",
+    "solve": "  QP solve (+ the call)",
     "torque": "  τʳ (eq. 10)",
+    "tick": "compiled tick, one call",
     "qp": "QP (targets, build, solve, τʳ)",
     "total": "QP + dynamics per tick",
     "cpu": "same, thread CPU time",
@@ -95,13 +106,17 @@ class Circle:
     q0 = Q0
     gamma_posture = 0.0
 
-    def __init__(self, core):
+    def __init__(self, core, compiled=None):
         self.ee, self.posture = core.pose, core.posture
         self.ee.set_target_from_state(core.state)
         self.posture.set_target_from_state(core.state)
         self.center = self.ee.target_pose.copy()
         self.ramp = core.ramps[GAMMAS[1]]  # over gamma_ramp_time_s (0.2 s)
         self.tasks = [self.ee, self.posture]
+        self.compiled = compiled  # the compiled tick the changes are copied into, or None
+        if compiled is not None:
+            compiled.push_task(self.ee)
+            compiled.push_task(self.posture)
 
     def external_torque(self, k):
         return np.zeros(7) if (k // 1000) % 2 == 0 else np.array([0, 0, 0, 2.0, 0, 0, 0])
@@ -116,7 +131,11 @@ class Circle:
         """Timed per-tick work outside build/solve: γ ramp and the feedforward target."""
         if not self.ramp.done:  # as the node: the setter validates, skip it when steady
             self.posture.gamma = self.ramp.step()
+            if self.compiled is not None:
+                self.compiled.push_gamma(self.posture)
         self.ee.set_target(*target)
+        if self.compiled is not None:
+            self.compiled.push_target(self.ee)
 
 
 class Push(Circle):
@@ -126,9 +145,11 @@ class Push(Circle):
     q0 = np.array([0.0, 0.26, 3.14, -2.25, 0.0, 0.96, 1.57])
     gamma_posture = 1.0
 
-    def __init__(self, core):
-        super().__init__(core)
+    def __init__(self, core, compiled=None):
+        super().__init__(core, compiled)
         self.tasks = [self.posture]
+        if compiled is not None:
+            compiled.core.set_tasks(["posture"])
 
     def external_torque(self, k):
         tau = np.zeros(7)
@@ -142,9 +163,15 @@ class Push(Circle):
         pass
 
 
-def run(steps, warmup, scenario=Circle, record=False, solver="osqp"):
-    """Close the loop for warmup + steps ticks; time the last ``steps``. Returns a dict."""
+def run(steps, warmup, scenario=Circle, record=False, solver="osqp", path="compiled"):
+    """Close the loop for warmup + steps ticks; time the last ``steps``. Returns a dict.
+
+    ``path``: ``"compiled"`` (the controller's compiled tick) or ``"reference"`` (the Python one;
+    ``record`` keeps its QPs).
+    """
     core = controller(scenario, solver)
+    if path == "compiled":
+        return _run_compiled(steps, warmup, scenario, CompiledCore(core))
     state, solver, constraints, dt = core.state, core.solver, list(core.constraints.values()), core.state.dt
     q, v = scenario.q0.copy(), np.zeros(7)
     state.update(q, v)
@@ -179,10 +206,18 @@ def run(steps, warmup, scenario=Circle, record=False, solver="osqp"):
             if record:
                 problems.append(tuple(np.array(a) for a in
                                       (problem.P, problem.q, problem.G, problem.h)))
-        terms = state.terms  # the plant (not timed)
-        a = np.linalg.solve(terms.M_motor, tau - terms.Cv - terms.g + tau_e)
-        v = v + dt * a
-        q = q + dt * v
+        q, v = _plant(state.terms, tau, tau_e, q, v, dt)
+    return _result(times, iters, failures, problems, sc, state, scenario)
+
+
+def _plant(terms, tau, tau_e, q, v, dt):
+    """One step of q̈ = M_motor⁻¹(τʳ − C q̇ − g + τe), semi-implicit (not timed)."""
+    a = np.linalg.solve(terms.M_motor, tau - terms.Cv - terms.g + tau_e)
+    v = v + dt * a
+    return q + dt * v, v
+
+
+def _result(times, iters, failures, problems, sc, state, scenario):
     t = {key: np.array(val) for key, val in times.items()}
     t["qp"] = t["targets"] + t["build"] + t["solve"] + t["torque"]
     t["total"] = t["dyn"] + t["qp"]
@@ -191,15 +226,51 @@ def run(steps, warmup, scenario=Circle, record=False, solver="osqp"):
             "tracking_error": (float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:])))}
 
 
+def _run_compiled(steps, warmup, scenario, core):
+    """The loop of :func:`run` on the compiled tick: update, the scenario's changes, solve."""
+    compiled, dt = core.compiled, core._state.dt
+    q, v = scenario.q0.copy(), np.zeros(7)
+    core.update(q, v, np.zeros(7))
+    sc = scenario(core, compiled)
+    times = {key: [] for key in STAGES + ("cpu", "osqp", "tick")}
+    iters, failures = [], 0
+    clock, cpu = time.perf_counter, time.thread_time
+    for k in range(steps + warmup):
+        tau_e = sc.external_torque(k)
+        target = sc.prepare(k, dt)
+        c0, t0 = cpu(), clock()
+        core.update(q, v, tau_e)
+        t1 = clock()
+        sc.apply(target)
+        t2 = clock()
+        try:
+            tau = compiled.solve()
+        except ControlError:
+            tau, failures = compiled.fallback_torque(None), failures + 1
+        t3, c3 = clock(), cpu()
+        if k >= warmup:
+            build, solve, torque = compiled.core.stage_us
+            for key, value in (("dyn", t1 - t0), ("targets", t2 - t1), ("build", build * 1e-6),
+                               ("solve", (t3 - t2) - (build + torque) * 1e-6), ("torque", torque * 1e-6),
+                               ("cpu", c3 - c0), ("tick", (t1 - t0) + (t3 - t2))):
+                times[key].append(value)
+            result = compiled.last_result()
+            times["osqp"].append(result.run_time)
+            iters.append(result.iterations)
+        q, v = _plant(core.state.terms, tau, tau_e, q, v, dt)  # the Python state: the plant's model
+    return _result(times, iters, failures, [], sc, core.state, scenario)
+
+
 def report_runs(args):
     keys = ("dyn", "targets", "build", "solve", "torque", "qp", "total", "cpu", "osqp")
+    keys += ("tick",) if args.path == "compiled" else ()
     per_run = []
     for r in range(args.repeat):
-        res = run(args.steps, args.warmup, solver=args.solver)
+        res = run(args.steps, args.warmup, solver=args.solver, path=args.path)
         s = {key: stats(res["times"][key]) for key in keys}
         per_run.append(s)
         print(f"run {r + 1}/{args.repeat}: {args.steps} ticks at 1 ms (after {args.warmup} "
-              f"warm-up ticks), QPSolver(solver={args.solver!r}) [µs], load average "
+              f"warm-up ticks), {args.path} tick, solver {args.solver!r} [µs], load average "
               f"{os.getloadavg()[0]:.2f}")
         for key in keys:
             print(f"  {LABELS[key]:32s} {fmt(s[key])}")
@@ -253,6 +324,22 @@ def _solve_all(problems, solver):
     return np.array(xs), np.array(times), np.array(iters), fails, np.array(cpu_times)
 
 
+class _CompiledOsqp:
+    """The controller core's compiled OSQP behind QPSolver's solve(problem) / last_result."""
+
+    def __init__(self):
+        self._solver = _controller_core.OsqpSolver(_osqp_options(QPSolver()))
+        self.last_result = None
+
+    def solve(self, problem):
+        status, x = self._solver.solve(problem.P, problem.q, problem.G, problem.h, problem.row_capacity)
+        text, status_val, iterations, run_time = self._solver.solve_info
+        self.last_result = SolveResult(x, text, status_val, iterations, run_time)
+        if status:
+            raise NoSolutionFound(problem, text, self.last_result)
+        return x
+
+
 def compare_solvers(args):
     if not _daqp_available():
         print("solver comparison skipped: daqp is not installed (scripts/setup installs the "
@@ -260,12 +347,13 @@ def compare_solvers(args):
         return None
     out = {}
     for scenario in (Circle, Push):
-        problems = run(args.steps, args.warmup, scenario, record=True)["problems"]
+        problems = run(args.steps, args.warmup, scenario, record=True, path="reference")["problems"]
         # Reference: DAQP (exact active set), cross-checked against OSQP at 1e-10.
         ref = _solve_all(problems, QPSolver(solver="daqp"))[0]
         tight = _solve_all(problems, QPSolver(eps_abs=1e-10, eps_rel=1e-10, max_iter=100000))[0]
         rows = {}
         for name, make in (("OSQP (QPSolver default)", lambda: QPSolver()),
+                           ("OSQP compiled (the controller's)", _CompiledOsqp),
                            ("OSQP, OSQP's scaling=10", lambda: QPSolver(scaling=10)),
                            ("DAQP (QPSolver solver='daqp')", lambda: QPSolver(solver="daqp"))):
             runs = [_solve_all(problems, make()) for _ in range(args.repeat)]
@@ -316,10 +404,12 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     parser.add_argument("--solver", choices=("osqp", "daqp"), default="osqp",
                         help="QPSolver back-end of the timed loop (default: osqp, the shipped one)")
+    parser.add_argument("--path", choices=("compiled", "reference"), default="compiled",
+                        help="the compiled tick (default: what the node runs) or the Python reference")
     parser.add_argument("--compare-solvers", action="store_true",
                         help="OSQP vs DAQP on recorded QPs instead of the timed loop")
     args = parser.parse_args(argv)
-    result = {"load_average": os.getloadavg()[0], "cpus": os.cpu_count(), "solver": args.solver}
+    result = {"load_average": os.getloadavg()[0], "cpus": os.cpu_count(), "solver": args.solver, "path": args.path}
     if args.compare_solvers:
         result["solvers"] = compare_solvers(args)
     else:

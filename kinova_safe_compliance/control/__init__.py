@@ -5,6 +5,11 @@ the tasks and constraints (eq. (24)), :meth:`QPSolver.solve` → q̈ʳ, :func:`c
 (eq. (10)); on :class:`NoSolutionFound`, :func:`fallback_torque`. :class:`ControllerPipeline`
 takes the qp_controller node's per-sample decisions around them (pairing with τ̂e, γ ramps,
 restarts, parameters), and :func:`from_parameters` builds the core from the node's parameters.
+
+These readable objects are the reference. The per-tick path of ControllerPipeline (what the node
+and a bag replay run) is their compiled twin, :mod:`~kinova_safe_compliance.control.compiled` over
+``_controller_core`` (csrc/control/), which gives the same τʳ bit for bit
+(test/control/test_compiled_core.py); the Python tasks and constraints keep owning the parameters.
 """
 
 from kinova_safe_compliance.control.constraints import (

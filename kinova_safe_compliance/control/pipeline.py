@@ -20,10 +20,14 @@ node's parameters, for the pipeline and for the benchmarks. The rules:
   answered one is the lockstep driver asking again: the same command is sent again, no tick. A
   stamp gap above ``joint_state_timeout_s`` restarts the controller (targets taken from the state
   are taken again, the damper's ξ and τ̂e from before the gap are forgotten).
-* The tick: :meth:`ControlState.update` with (q, q̇, τ̂e), the queued targets, one γ_k ramp step
-  (:class:`GammaRamp`), :func:`build_qp` (eq. (24)), :meth:`QPSolver.solve` → q̈ʳ,
-  :func:`compute_torque` → τʳ (eq. (10)). A QP without a usable solution, or a non-finite τʳ,
-  gives :func:`fallback_torque` (gravity plus damping, within the limits) for that tick.
+* The tick: the dynamics at (q, q̇, τ̂e), the queued targets, one γ_k ramp step
+  (:class:`GammaRamp`), the QP (eq. (24)) and its solve → q̈ʳ, τʳ (eq. (10)), all in the compiled
+  core (:class:`~kinova_safe_compliance.control.compiled.CompiledCore`), which equals
+  :meth:`ControlState.update`, :func:`build_qp`, :meth:`QPSolver.solve` and :func:`compute_torque`
+  bit for bit. A QP without a usable solution, or a non-finite τʳ, gives the fallback torque
+  (:func:`fallback_torque`: gravity plus damping, within the limits) for that tick.
+* Parameters and targets live in the Python tasks and constraints (``core.pose``, ...), which
+  validate them; each change is copied into the compiled core when it is applied.
 * Parameter changes (``take_changes``) and target poses are applied at the start of the next
   tick, so a tick never sees half an update.
 
@@ -43,11 +47,11 @@ import numpy as np
 import pinocchio as pin
 
 from kinova_safe_compliance.contract import load_contract
+from kinova_safe_compliance.control.compiled import CompiledCore
 from kinova_safe_compliance.control.constraints import JointLimitDamper, TorqueLimit, VelocityLimit
 from kinova_safe_compliance.control.exceptions import ControlError, NoSolutionFound
-from kinova_safe_compliance.control.fallback import fallback_torque
 from kinova_safe_compliance.control.gamma import GammaRamp
-from kinova_safe_compliance.control.qp import QPSolver, build_qp, compute_torque
+from kinova_safe_compliance.control.qp import QPSolver
 from kinova_safe_compliance.control.state import ControlState
 from kinova_safe_compliance.control.tasks import EePoseTask, PostureTask
 from kinova_safe_compliance.dynamics import DynamicsError
@@ -241,7 +245,8 @@ class ControllerPipeline:
                  timing: Callable[[float, float, float], None] | None = None,
                  clock: Callable[[], float] = time.perf_counter):
         self.applied = dict(params)
-        self.core = from_parameters(self.applied, dynamics)
+        self.core = CompiledCore(from_parameters(self.applied, dynamics))
+        self._compiled = self.core.compiled
         self._take_changes = take_changes or _nothing
         self._emit = emit or (lambda command: None)
         self._log = log or (lambda kind, text: None)
@@ -355,18 +360,18 @@ class ControllerPipeline:
 
     def _sync_timeout(self) -> float:
         """How long a joint state waits for its τ̂e [s]: 0 (no wait) when τ̂e is not used."""
-        return self.applied["sync_timeout_s"] if self.core.state.use_external_torque else 0.0
+        return self.applied["sync_timeout_s"] if self.core.use_external_torque else 0.0
 
     def _is_tau_stale(self, stamp_ns: int) -> bool:
         return self._pairing.is_stale(stamp_ns, self.applied["external_torque_timeout_s"])
 
     def _external_torque(self, sample: Sample, matched: np.ndarray | None) -> np.ndarray:
         """τ̂e for this tick: the match, else the newest, else (stale or none) zero."""
-        use = self.core.state.use_external_torque
+        use = self.core.use_external_torque
         if self.applied["sync_timeout_s"] > 0.0 and use:
             if sample.pair_ns is None:  # the first state, paired with the previous: none yet
                 self.tick["external_torque_stale"] = False
-                return np.zeros(self.core.state.nv)
+                return np.zeros(self._compiled.nv)
             if matched is not None:
                 self.counters.sync_matched += 1
             else:
@@ -378,7 +383,7 @@ class ControllerPipeline:
             if use:
                 self.counters.external_torque_stale += 1
                 self._log("stale", "external torque stale: controlling with tau_hat_e = 0")
-            return np.zeros(self.core.state.nv)
+            return np.zeros(self._compiled.nv)
         return matched if matched is not None else newest[1]
 
     # --- the tick ----------------------------------------------------------------------------
@@ -402,53 +407,45 @@ class ControllerPipeline:
 
     def _control(self, sample: Sample, tau_ext: np.ndarray) -> np.ndarray:
         """τʳ of this tick (eq. (10)), or the fallback torque when the QP gives nothing usable."""
-        core, clock = self.core, self._clock
+        core, compiled, clock = self.core, self._compiled, self._clock
         try:
             t0 = clock()
-            core.state.update(sample.q, sample.v, tau_ext)
+            core.update(sample.q, sample.v, tau_ext)
             self.tick["dynamics_time_us"] = (clock() - t0) * 1e6
             self._apply_targets()
             for task, name in zip(core.tasks, GAMMAS):
                 if not core.ramps[name].done:  # the setter validates: skip it when steady
                     task.gamma = core.ramps[name].step()
+                    compiled.push_gamma(task)
             t0 = clock()
-            problem = build_qp(core.state, core.tasks, core.constraints.values())
-            qdd_r = core.solver.solve(problem)
-            tau = compute_torque(core.state, qdd_r)
+            tau = compiled.solve()  # the QP (24), its solve and τʳ (10); a non-finite τʳ raises
             self.tick["qp_time_us"] = (clock() - t0) * 1e6
-            if not np.all(np.isfinite(tau)):
-                raise NoSolutionFound(problem, "non-finite torque")
         except NoSolutionFound as error:
             return self._fallback(error.status)
         except (ControlError, DynamicsError) as error:
             return self._fallback(str(error))
-        damper = problem.rows_of(core.constraints["joint_limit"])
         # The active rows are counted when a status asks (10-50 Hz), not every tick.
-        self.tick.update(fallback=False, solution=(problem, qdd_r), damper_rows=damper.stop - damper.start)
+        self.tick.update(fallback=False, solution=True, damper_rows=compiled.damper_rows())
         return tau
 
     def _fallback(self, reason: str) -> np.ndarray:
         self.counters.fallbacks += 1
         self.tick.update(fallback=True, fallback_reason=reason, solution=None)
         self._log("fallback", f"QP failed ({reason}): fallback torque ({self.counters.fallbacks} so far)")
-        return fallback_torque(self.core.state, self.applied["fallback.damping"])
+        return self._compiled.fallback_torque(self.applied["fallback.damping"])
 
     def active_rows(self) -> dict:
         """Rows of each constraint that the last tick's q̈ʳ holds at their bound (slack below
         :data:`ACTIVE_SLACK`); empty after a fallback or before any tick."""
-        solution = self.tick.get("solution")
-        if solution is None:
+        if self.tick.get("solution") is None:
             return {}
-        problem, qdd_r = solution
-        slack = problem.h - problem.G @ qdd_r
-        return {prefix: int(np.count_nonzero(slack[problem.rows_of(c)] < ACTIVE_SLACK))
-                for prefix, c in self.core.constraints.items()}
+        return self._compiled.active_rows(ACTIVE_SLACK)
 
     def pose_error(self) -> np.ndarray | None:
         """The pose task's error (6,) [m, rad] at the last state, None before a target and a tick."""
-        if self.core.state.terms is None or self.core.pose.target_pose is None:
+        if not self.core.ticked or self.core.pose.target_pose is None:
             return None
-        return self.core.pose.compute_error(self.core.state)
+        return self._compiled.pose_error()
 
     # --- targets and restarts ------------------------------------------------------------------
 
@@ -457,6 +454,7 @@ class ControllerPipeline:
             self._hold_pose = self._pose_from_state = True  # taken at the next tick
         else:
             self.core.pose.set_target(pose_matrix(value))
+            self._compiled.push_target(self.core.pose)
             self._hold_pose = self._pose_from_state = False
 
     def _set_posture_target(self, value) -> None:
@@ -464,19 +462,21 @@ class ControllerPipeline:
             self._hold_posture = self._posture_from_state = True
         else:
             self.core.posture.set_target(value)
+            self._compiled.push_target(self.core.posture)
             self._hold_posture = self._posture_from_state = False
 
     def _apply_targets(self) -> None:
         """Targets queued since the last tick, and those to take from this tick's state."""
         if self.pose_request is not None:
             self.core.pose.set_target(self.pose_request)
+            self._compiled.push_target(self.core.pose)
             self.pose_request = None
             self._hold_pose = self._pose_from_state = False
         if self._hold_pose:
-            self.core.pose.set_target_from_state(self.core.state)
+            self._compiled.hold(self.core.pose)
             self._hold_pose = False
         if self._hold_posture:
-            self.core.posture.set_target_from_state(self.core.state)
+            self._compiled.hold(self.core.posture)
             self._hold_posture = False
 
     def _restart_on_gap(self, stamp_ns: int) -> None:
@@ -489,6 +489,7 @@ class ControllerPipeline:
         self.counters.restarts += 1
         self._hold_pose, self._hold_posture = self._pose_from_state, self._posture_from_state
         self.core.constraints["joint_limit"].reset()
+        self._compiled.reset_damper()
         # τ̂e from before the gap (or from a previous run, on a jump back) must not be used.
         self._pairing.forget_outside(stamp_ns, limit)
         self._log("restart", f"joint-state stamps jumped by {gap / NS:.3f} s: controller restarted")
@@ -509,6 +510,7 @@ class ControllerPipeline:
                 core.ramps = {g: make_ramp(self.applied, r.target[0], start=r.value[0]) for g, r in core.ramps.items()}
             elif prefix is not None:
                 core.constraints[prefix] = CONSTRAINTS[prefix](self.applied)
+                self._compiled.push_constraint(prefix, core.constraints[prefix])
             else:
                 self._apply_change(name, value)
         self._on_applied(changes)
@@ -516,13 +518,15 @@ class ControllerPipeline:
     def _apply_change(self, name: str, value) -> None:
         task, _, gain = name.partition(".")[2].partition(".")
         if name == "use_external_torque":
-            self.core.state.use_external_torque = bool(value)
+            self.core.use_external_torque = bool(value)  # the Python state and the compiled core
         elif name == "tasks.ee_pose.target":
             self._set_pose_target(value)
         elif name == "tasks.posture.target":
             self._set_posture_target(value)
         elif gain in _GAINS:  # validated by the node's callback, so the core's setter accepts it
-            setattr(self.core.pose if task == "ee_pose" else self.core.posture, gain, value)
+            owner = self.core.pose if task == "ee_pose" else self.core.posture
+            setattr(owner, gain, value)
+            self._compiled.push_task(owner)
         # Other names (timeouts, fallback.damping) are read from self.applied when used.
 
     def __repr__(self) -> str:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from kinova_safe_compliance.contract import load_contract
-from kinova_safe_compliance.control import NoSolutionFound, QPSolver, build_qp, compute_torque, fallback_torque
+from kinova_safe_compliance.control import NoSolutionFound, build_qp, compute_torque, fallback_torque
+from kinova_safe_compliance.control.compiled import CompiledController
 from kinova_safe_compliance.control.pipeline import ControllerPipeline, from_parameters, pose_matrix
 
 Q = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
@@ -167,10 +168,10 @@ def test_a_stamp_gap_restarts_targets_and_forgets_old_tau_hat():
 def test_a_failed_qp_gives_the_fallback_torque(monkeypatch):
     r = Rig()
 
-    def fail(self, problem):
-        raise NoSolutionFound(problem, "forced")
+    def fail(self):  # the compiled tick's solve, which the pipeline runs
+        raise NoSolutionFound(self.problem(), "forced")
 
-    monkeypatch.setattr(QPSolver, "solve", fail)
+    monkeypatch.setattr(CompiledController, "solve", fail)
     r.tau(0)
     r.js(0)
     assert r.counters.fallbacks == 1 and r.pipeline.tick["fallback_reason"] == "forced" and "fallback" in r.logs
