@@ -357,3 +357,18 @@ def test_a_small_qp_through_the_declared_workspace_gives_daqps_solution_and_flag
     assert solver.solve(P, q, G, h, 5)[0] == 6 and solver.solve_info[:2] == ("primal infeasible", -1)
     assert work["tail_written"] == 0 and solver.setups == 1
 
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("scale", [1e150, 1e300, 1e308])
+def test_an_overflowing_external_torque_gives_no_solution_and_a_finite_fallback(solver, scale):
+    """τ̂e finite but huge: M_motor⁻¹ τ̂e and the rows overflow or break the solver's checks; the
+    tick says so (NoSolutionFound) instead of commanding a non-finite torque."""
+    params = {**DEFAULTS, "qp_solver": solver}
+    _, compiled, _ = pair(params)
+    with pytest.raises(NoSolutionFound):
+        compiled.tick(Q0, np.zeros(7), np.full(7, scale))
+    assert np.all(np.isfinite(compiled.fallback_torque(DEFAULTS["fallback.damping"])))
+    # the next tick solves from a cold start, as a new controller's first does
+    fresh = pair(params)[1]
+    assert_same(fresh.tick(Q0, np.zeros(7), np.zeros(7)), compiled.tick(Q0, np.zeros(7), np.zeros(7)), "after")

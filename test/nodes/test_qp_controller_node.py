@@ -36,7 +36,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from kinova_safe_compliance.contract import load_contract
-from kinova_safe_compliance.control import NoSolutionFound, QPSolver
+from kinova_safe_compliance.control import NoSolutionFound
+from kinova_safe_compliance.control.compiled import NON_FINITE_TORQUE, CompiledController
 from kinova_safe_compliance.description import JOINT_NAMES, load_spec
 from kinova_safe_compliance.dynamics import Gen3Dynamics
 from kinova_safe_compliance.nodes.common import qos_for
@@ -331,16 +332,17 @@ def test_gamma_rejected_with_a_reason_then_ramped_without_a_torque_jump(loop, dy
 def test_a_failed_qp_commands_the_finite_fallback_torque_and_says_so(loop, dyn, monkeypatch):
     rig = loop()
     mode = {"value": None}
-    solve = QPSolver.solve
+    solve = CompiledController.solve
 
-    def patched(self, problem):
+    def patched(self):  # the compiled tick's own failures, as it reports them
+        tau = solve(self)
         if mode["value"] == "raise":
-            raise NoSolutionFound(problem, "primal infeasible (forced by the test)")
+            raise NoSolutionFound(self.problem(), "primal infeasible (forced by the test)")
         if mode["value"] == "nan":
-            return np.full(problem.nv, math.nan)
-        return solve(self, problem)
+            raise self._error(NON_FINITE_TORQUE)
+        return tau
 
-    monkeypatch.setattr(QPSolver, "solve", patched)
+    monkeypatch.setattr(CompiledController, "solve", patched)
     for k, value in ((300, "raise"), (350, "nan"), (400, None)):
         rig.run_to(k, hold=True)
         if k > 300:  # the status of the ticks just done, the loop standing still
