@@ -73,6 +73,8 @@ class AxiaStatus(IntFlag):
 
 
 _FLAGS = {Device.NET_FT: NetFtStatus, Device.AXIA: AxiaStatus}
+# The bits each map names, summed once: decoding runs for every 1 kHz record.
+_KNOWN = {device: sum(flag.value for flag in flags) for device, flags in _FLAGS.items()}
 NETFT_WARN_WORD = NetFtStatus.ERROR_SUMMARY | NetFtStatus.MONITOR_LATCHED  # 0x80010000
 _AXIA_NOT_ERRORS = AxiaStatus.BUSY | AxiaStatus.MONITOR_LATCHED | AxiaStatus.SIMULATED_ERROR
 
@@ -144,8 +146,7 @@ def decode_status(word: int, device: Device = Device.NET_FT) -> DecodedStatus:
     if isinstance(word, bool) or not isinstance(word, int) or not 0 <= word < 2**32:
         raise RdtError(f"status word {word!r} is not a uint32")
     device = as_device(device)
-    flag_type = _FLAGS[device]
-    known = sum(flag.value for flag in flag_type)
+    flag_type, known = _FLAGS[device], _KNOWN[device]
     flags = flag_type(word & known)
     return DecodedStatus(word, device, flags, word & ~known, _level(word, device),
                          bool(flags & flag_type.SATURATION),
