@@ -30,9 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kinova_safe_compliance.description import FRAMES
 from kinova_safe_compliance.estimation import _estimator_core
-from kinova_safe_compliance.estimation.validation import EstimationError, check_dt, check_gain
+from kinova_safe_compliance.estimation.validation import check_dt, check_gain, check_sensor_frames
 
 __all__ = ["EstimatorOutput", "ExternalTorqueEstimator"]
 
@@ -81,12 +80,7 @@ class ExternalTorqueEstimator:
         if dynamics is None:
             dynamics = Gen3Dynamics()
         self._dynamics = dynamics
-        self.sensor_frames = tuple(sensor_frames)
-        if not self.sensor_frames:
-            raise EstimationError("sensor_frames must name at least one frame, got ()")
-        unknown = [f for f in self.sensor_frames if f not in FRAMES]
-        if unknown:
-            raise EstimationError(f"unknown sensor frame(s) {unknown}; frames: {', '.join(FRAMES)}")
+        self.sensor_frames = check_sensor_frames(sensor_frames)
         dt = check_dt(dt)
         self._core = _estimator_core.Estimator(model_arrays(dynamics), check_gain(gain, dt), dt,
                                                bool(use_ft_sensor), list(self.sensor_frames), EstimatorOutput)

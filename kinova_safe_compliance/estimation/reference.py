@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinova_safe_compliance.description import FRAMES
 from kinova_safe_compliance.estimation.estimator import EstimatorOutput
 from kinova_safe_compliance.estimation.fusion import ComplementaryFilter
 from kinova_safe_compliance.estimation.residual import MomentumResidual
 from kinova_safe_compliance.estimation.sensor_torque import sensor_joint_torque
-from kinova_safe_compliance.estimation.validation import EstimationError, check_gain, check_vector, is_finite
+from kinova_safe_compliance.estimation.validation import check_gain, check_sensor_frames, check_vector, is_finite
 
 __all__ = ["ReferenceEstimator"]
 
@@ -45,12 +44,7 @@ class ReferenceEstimator:
             from kinova_safe_compliance.dynamics import Gen3Dynamics  # builds Pinocchio: lazy
             dynamics = Gen3Dynamics()
         self.dynamics = dynamics
-        self.sensor_frames = tuple(sensor_frames)
-        if not self.sensor_frames:
-            raise EstimationError("sensor_frames must name at least one frame, got ()")
-        unknown = [f for f in self.sensor_frames if f not in FRAMES]
-        if unknown:
-            raise EstimationError(f"unknown sensor frame(s) {unknown}; frames: {', '.join(FRAMES)}")
+        self.sensor_frames = check_sensor_frames(sensor_frames)
         nv = dynamics.nv
         self._residual = MomentumResidual(gain, dt, nv)
         self._filter = ComplementaryFilter(gain, dt, nv)

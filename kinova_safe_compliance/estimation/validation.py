@@ -13,7 +13,8 @@ import numpy as np
 
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
-__all__ = ["EstimationError", "GainStage", "check_dt", "check_gain", "check_vector", "is_finite"]
+__all__ = ["EstimationError", "GainStage", "check_dt", "check_gain", "check_sensor_frames", "check_vector",
+           "is_finite"]
 
 
 class EstimationError(KinovaSafeComplianceError):
@@ -65,6 +66,23 @@ def check_gain(gain, dt: float) -> float:
             f"(K_I·dt = {gain * dt:g}); {valid}"
         )
     return gain
+
+
+def check_sensor_frames(frames) -> tuple:
+    """The F/T sensors' measuring frames as a tuple: at least one, each a frame of gen3.xml.
+
+    Raises:
+        EstimationError: on no frame or an unknown one.
+    """
+    from kinova_safe_compliance.description import FRAMES
+
+    frames = tuple(frames)
+    if not frames:
+        raise EstimationError("sensor_frames must name at least one frame, got ()")
+    unknown = [f for f in frames if f not in FRAMES]
+    if unknown:
+        raise EstimationError(f"unknown sensor frame(s) {unknown}; frames: {', '.join(FRAMES)}")
+    return frames
 
 
 def check_vector(name: str, x, size: int) -> np.ndarray:
