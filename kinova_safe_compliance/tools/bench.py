@@ -10,7 +10,10 @@ Three measurements, each on its own ROS domain:
    with its stamp at the driver, late ones included; p50 / p90 / p99 / max over the answered
    steps), ``deadline_hit_fraction`` (steps whose answering command arrived before the next
    step), ``unanswered_fraction`` (steps no command answered within 200 steps), ``qp_us`` and
-   ``dynamics_us`` (p50, p99), and the CPU each process used (% of one core, from /proc).
+   ``dynamics_us`` (p50, p99), and the CPU each process used (% of one core, from /proc). After
+   that window, with the graph still running, ``probe_rate_hz``: the rates of the joint states
+   and commands that a process at the default priority sees (what ``ros2 topic hz`` shows a user,
+   :mod:`~kinova_safe_compliance.tools.topic_rate`).
 2. **Lockstep** (``bringup --mode lockstep``, four processes, or one with ``--composed``):
    ``lockstep_realtime_factor``, simulated seconds per wall second of a ``--lockstep-seconds``
    scenario.
@@ -166,6 +169,7 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
         before, start = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
         time.sleep(seconds)
         after, end = {pid: _cpu_ticks(pid) for pid in pids}, time.monotonic()
+        probe = _probe_rates(tmp, domain)  # after the window: a user's look does not enter its figures
     finally:
         code = graph.stop()
     hz = os.sysconf("SC_CLK_TCK")
@@ -182,8 +186,27 @@ def run_realtime(seconds: float, warmup: float, composed: bool, transport: str, 
         keep = slice(max(ticks - result["steps"], 0), None)  # the last ticks: the measured window
         result |= summarise_controller(c["dynamics_us"][keep], c["qp_us"][keep], c["tick_us"][keep])
     result["cpu_percent"] = {k: round(v, 1) for k, v in sorted(cpu.items())}
+    result["probe_rate_hz"] = probe
     result["seconds"] = end - start
     return result
+
+
+#: What a user looks at first with ``ros2 topic hz`` (issue #18: ≥ 990 Hz next to the realtime graph).
+PROBED_TOPICS = ("/gen3/joint_states", "/gen3/joint_command")
+PROBE_SECONDS = 8.0
+
+
+def _probe_rates(tmp: Path, domain: int) -> dict | None:
+    """Rates [Hz] of :data:`PROBED_TOPICS` seen by a default-priority process
+    (:mod:`~kinova_safe_compliance.tools.topic_rate`) over :data:`PROBE_SECONDS`; None if it failed."""
+    out = tmp / "probe.json"
+    probe = ManagedProcess([sys.executable, "-m", "kinova_safe_compliance.tools.topic_rate", "--seconds",
+                            repr(PROBE_SECONDS), "--out", str(out), *PROBED_TOPICS], tmp / "probe.log", _env(domain))
+    try:
+        code = probe.wait(PROBE_SECONDS + 60.0)
+    finally:
+        probe.stop()
+    return json.loads(out.read_text())["rate_hz"] if code == 0 and out.is_file() else None
 
 
 def run_lockstep(sim_seconds: float, tmp: Path, domain: int, transport: str, params: list[str] = (),

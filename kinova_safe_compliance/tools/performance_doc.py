@@ -57,6 +57,11 @@ def _realtime(results: dict) -> list[str]:
                        ("tick_us", "controller tick p50 / p99 [µs] (arrival → command sent)")):
         if key in rt:
             lines.append(f"| {label} | {_quantiles(rt[key], ('p50', 'p99'))} | |")
+    probe = rt.get("probe_rate_hz")
+    if probe:
+        rates = " / ".join(_num(probe[t], ".1f") for t in probe)
+        lines.append(f"| what `ros2 topic hz` sees at default priority next to the graph: {' / '.join(f'`{t}`' for t in probe)} "
+                     f"[Hz] | {rates} | ≥ 990 |")
     cpu = ", ".join(f"{name} {value:.0f}" for name, value in rt.get("cpu_percent", {}).items())
     return lines + ["", f"CPU [% of one core]: {cpu or '–'}.", ""]
 
