@@ -48,6 +48,20 @@ def _plain(value):
     return list(value) if isinstance(value, array.array) else value
 
 
+def _set_typed_empty(node: Node, name: str, kind: Parameter.Type) -> list:
+    """Give a parameter declared by its type alone (no override) the value ``[]`` of that type.
+
+    rclpy infers the type of ``[]`` as a byte array, so an empty double array can only be declared
+    by type, which leaves it unset; and rclpy's get_parameters service then answers no value at all
+    for a request that names it (``ros2 param dump`` prints ``{}``, ``ros2 param get`` "Parameter not
+    set"). The node's parameter table is rclpy's ``_parameters``: set there, once, before any
+    callback is registered, the value is what a declaration with a typed empty array would give,
+    read-only parameters included (``set_parameters`` refuses those after their declaration).
+    """
+    node._parameters[name] = Parameter(name, kind, [])
+    return []
+
+
 class ContractParameters:
     """Declares a node's contract parameters and guards every later change.
 
@@ -69,7 +83,7 @@ class ContractParameters:
             default = _TYPES[spec.type] if spec.default == [] else spec.default
             value = _plain(node.declare_parameter(name, default, _descriptor(spec)).value)
             if value is None:
-                value = []
+                value = _set_typed_empty(node, name, _TYPES[spec.type])
             reason = spec.check(value)
             if reason is not None:  # a bad value in the params file: refuse to start
                 raise ValueError(f"{node_name}: {reason}")
