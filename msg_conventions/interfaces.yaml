@@ -229,6 +229,10 @@ services:
     type: std_srvs/srv/Trigger
     server: gen3_driver
     meaning: "clear latched faults (arm back to SERVOING_READY, position hold)"
+  /qp_controller/reset_targets:
+    type: std_srvs/srv/Trigger
+    server: qp_controller
+    meaning: "both tasks' targets taken from the current state at the next tick (a restart after a stamp gap keeps them)"
   /wrench_publisher/bias:
     type: std_srvs/srv/Trigger
     server: wrench_publisher

@@ -18,8 +18,10 @@ node's parameters, for the pipeline and for the benchmarks. The rules:
   compensating an old force.
 * Joint states stamped not after the previous one are rejected; the same stamp as the last
   answered one is the lockstep driver asking again: the same command is sent again, no tick. A
-  stamp gap above ``joint_state_timeout_s`` restarts the controller (targets taken from the state
-  are taken again, the damper's ξ and τ̂e from before the gap are forgotten).
+  stamp gap above ``joint_state_timeout_s`` restarts the controller: the damper's ξ and τ̂e from
+  before the gap are forgotten, the targets kept (re-taking them from the state after every gap
+  ratcheted a hold away over a long run); :meth:`ControllerPipeline.reset_targets` (the node's
+  ``~/reset_targets``) takes them from the state.
 * The tick: the dynamics at (q, q̇, τ̂e), the queued targets, one γ_k ramp step
   (:class:`GammaRamp`), the QP (eq. (24)) and its solve → q̈ʳ, τʳ (eq. (10)), all in the compiled
   core (:class:`~kinova_safe_compliance.control.compiled.CompiledCore`), which equals
@@ -479,6 +481,15 @@ class ControllerPipeline:
             self._compiled.hold(self.core.posture)
             self._hold_posture = False
 
+    def reset_targets(self) -> None:
+        """Take both tasks' targets from the state at the next tick (``~/reset_targets``).
+
+        A queued target pose is dropped; the parameters ``tasks.*.target`` keep their values
+        (a later change of one sets that target again).
+        """
+        self.pose_request = None
+        self._hold_pose = self._hold_posture = True
+
     def _restart_on_gap(self, stamp_ns: int) -> None:
         if self._last_processed_ns is None:
             return
@@ -487,7 +498,8 @@ class ControllerPipeline:
         if gap <= limit:
             return
         self.counters.restarts += 1
-        self._hold_pose, self._hold_posture = self._pose_from_state, self._posture_from_state
+        # The targets stay: re-taking them from the state after each gap ratcheted the hold away
+        # over a long run; reset_targets() takes them from the state when the user asks.
         self.core.constraints["joint_limit"].reset()
         self._compiled.reset_damper()
         # τ̂e from before the gap (or from a previous run, on a jump back) must not be used.

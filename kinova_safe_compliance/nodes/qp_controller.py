@@ -25,6 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.contract import load_contract
 from kinova_safe_compliance.control import ControlError
@@ -117,6 +118,7 @@ class QpControllerNode(Node):
                                      callback_group=group, raw=True),
             self.create_subscription(JointState, js, self._on_joint_state, qos_for(js),
                                      callback_group=group, raw=True)]
+        self.create_service(Trigger, "~/reset_targets", self._on_reset_targets)
         checked_subscription(self, PoseStamped, target, self._on_target_pose, qos_for(target),
                              lambda error: self.pipeline.reject_target_pose(error, error.cause))
         contract = load_contract()
@@ -157,6 +159,13 @@ class QpControllerNode(Node):
     def _on_target_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
         self.pipeline.add_target_pose(msg.header.frame_id, (p.x, p.y, p.z, o.x, o.y, o.z, o.w))
+
+    def _on_reset_targets(self, request, response):
+        """``~/reset_targets``: both targets from the state at the next tick (none otherwise)."""
+        self.pipeline.reset_targets()
+        response.success, response.message = True, "targets taken from the state at the next tick"
+        self.get_logger().info(f"reset_targets: {response.message}")
+        return response
 
     def _log(self, kind: str, text: str) -> None:
         """At most once a second per ``kind``; by hand: rclpy's throttle costs about 270 µs a call."""

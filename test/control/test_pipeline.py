@@ -152,17 +152,33 @@ def test_stamps_before_the_previous_are_rejected_and_counted():
     assert r.counters.external_torques_rejected == 1
 
 
-def test_a_stamp_gap_restarts_targets_and_forgets_old_tau_hat():
+def test_a_stamp_gap_restarts_keeps_the_targets_and_forgets_old_tau_hat():
     r = Rig()
     r.tau(0)
     r.js(0)
+    held = r.pipeline.core.pose.target_pose.copy(), r.pipeline.core.posture.target_q.copy()
     r.js(500)  # 0.5 s later > joint_state_timeout_s: a restart, τ̂e from before is not used
     assert r.counters.restarts == 1 and "restart" in r.logs and r.counters.external_torque_stale == 1
-    pose = r.pipeline.core.pose.target_pose
+    # the targets of state 0 still hold (taken again after each gap, they ratcheted away)
+    np.testing.assert_array_equal(r.pipeline.core.pose.target_pose, held[0])
+    np.testing.assert_array_equal(r.pipeline.core.posture.target_q, held[1])
+    np.testing.assert_array_equal(r.commands[-1].effort, by_hand([0, 500], [TAU, np.zeros(7)])[-1])
+
+
+def test_reset_targets_takes_both_targets_from_the_state_of_the_next_tick():
+    r = Rig()
+    r.tau(0)
+    r.js(0)
+    r.pipeline.add_target_pose("base_link", [0.3, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0])  # queued, then dropped
+    r.pipeline.reset_targets()
+    r.tau(1)
+    r.js(1)
     expected = from_parameters(LOCKSTEP)
-    expected.state.update(Q + 0.5, V)
+    expected.state.update(Q + 1e-3, V)
     expected.pose.set_target_from_state(expected.state)
-    np.testing.assert_array_equal(pose, expected.pose.target_pose)  # taken again from the new state
+    expected.posture.set_target_from_state(expected.state)
+    np.testing.assert_array_equal(r.pipeline.core.pose.target_pose, expected.pose.target_pose)
+    np.testing.assert_array_equal(r.pipeline.core.posture.target_q, expected.posture.target_q)
 
 
 def test_a_failed_qp_gives_the_fallback_torque(monkeypatch):

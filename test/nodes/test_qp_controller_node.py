@@ -34,6 +34,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from kinova_safe_compliance.contract import load_contract
 from kinova_safe_compliance.control import NoSolutionFound
@@ -558,12 +559,21 @@ def test_no_joint_states_no_commands_and_a_stamp_gap_restarts(feeder, dyn):
     status = h.wait_status(lambda v: v["joint_states_stale"] == "true")
     assert status["_level"] == DiagnosticStatus.WARN and "no joint states" in status["_message"]
     assert h.controller.counters.commands == 3  # nothing is sent without a joint state
-    # 1 s later the arm is elsewhere (the driver held it in the meantime): the targets taken
-    # from the state are taken again, so the controller does not pull it back to the old ones.
+    # 1 s later the arm is elsewhere (the driver held it in the meantime): the restart keeps the
+    # targets (no ratchet), so the controller pulls it back towards them ...
     q = HOME + np.array([0.0, 0.05, 0.0, -0.05, 0.0, 0.05, 0.0])
-    np.testing.assert_allclose(h.step(1003, q=q), gravity(dyn, q), atol=ATOL)
+    pulled = h.step(1003, q=q)
     assert h.controller.counters.restarts == 1
-    h.wait_status(lambda v: v["joint_states_stale"] == "false" and v["ee_position_error_mm"] == "0.000")
+    assert np.abs(pulled - gravity(dyn, q)).max() > 100 * ATOL
+    h.wait_status(lambda v: v["joint_states_stale"] == "false" and float(v["ee_position_error_mm"]) > 1.0)
+    # ... until ~/reset_targets takes them from the state: then it holds q with gravity alone
+    client = h.node.create_client(Trigger, "/qp_controller/reset_targets")
+    h.spin_until(client.service_is_ready, what="reset_targets")
+    future = client.call_async(Trigger.Request())
+    h.spin_until(future.done, what="reset_targets answer")
+    assert future.result().success
+    np.testing.assert_allclose(h.step(1004, q=q), gravity(dyn, q), atol=ATOL)
+    h.wait_status(lambda v: v["ee_position_error_mm"] == "0.000")
 
 
 def pose_values(dyn, q, dz=0.0) -> list[float]:
