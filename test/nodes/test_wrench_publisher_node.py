@@ -543,11 +543,14 @@ def test_a_box_that_goes_away_and_reboots_is_told_apart(make_rig):
     port = free_udp_port()
     name = f"127.0.0.1:{port}"
     box = SimulatedNetFt("127.0.0.1", port)
-    rig = make_rig(port, box, silence_timeout_s=0.05)
+    # 1 s while streaming, so that a stall of this process between two records (each waits for
+    # its message over DDS) is not a loss; 0.05 s once the box is off, to see it go quickly
+    rig = make_rig(port, box, silence_timeout_s=1.0)
     try:
         rig.connect()
         for _ in range(20):
             rig.send(W)
+        assert rig.node.set_parameters([Parameter("silence_timeout_s", value=0.05)])[0].successful
     finally:
         box.close()  # powered off: silence, then each re-sent start is refused
     rig.box = None
