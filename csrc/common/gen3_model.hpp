@@ -72,9 +72,9 @@ class Gen3Model {
     const Ref q(q_), v(v_), a(zero_);
     pinocchio::forwardKinematics(model_, data_, q, v, a);
     pinocchio::computeJointJacobians(model_, data_);
-    data_.M.setZero();  // as the binding does: crba writes the upper triangle only
+    // crba writes the upper triangle only: zeroed first and mirrored after, as the binding does
+    data_.M.setZero();
     pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
-    // crba fills the upper triangle; the Python binding mirrors it, and so does this
     data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
     pinocchio::computeCoriolisMatrix(model_, data_, q, v);
     pinocchio::computeGeneralizedGravity(model_, data_, q);
