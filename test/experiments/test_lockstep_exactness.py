@@ -56,7 +56,11 @@ def test_a_trial_whose_controller_timed_out_fails_and_a_clean_one_passes(tmp_pat
     clean = runner.run(Trial("clean", SCENARIO, {}, ("/gen3/joint_states",)), tmp_path / "clean")
     counters = final_counters(clean.bag)
     assert int(counters["qp_controller"]["sync_matched"]) >= 400  # every tick paired, and counted
-    # A wait of 1 µs for the matching τ̂e: the controller goes on without it on (nearly) every tick.
-    forced = Trial("forced", SCENARIO, {"qp_controller": {"sync_timeout_s": 1e-6}}, ("/gen3/joint_states",))
+    # A wait of 1 µs for the matching τ̂e: the controller goes on without it whenever its flush
+    # timer runs (an executor turn, every 20 ms) while a joint state waits. With the compiled
+    # cores τ̂e comes within tens of µs, so few turns find one waiting: the trial runs 5 s, not
+    # 0.5, so that it holds hundreds of turns.
+    longer = (*SCENARIO[:-1], {"t": 5.0, "action": "end"})
+    forced = Trial("forced", longer, {"qp_controller": {"sync_timeout_s": 1e-6}}, ("/gen3/joint_states",))
     with pytest.raises(TrialError, match=r"lockstep not exact .*qp_controller: sync_missed = [1-9]"):
         runner.run(forced, tmp_path / "forced")
