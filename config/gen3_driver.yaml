@@ -18,6 +18,7 @@ gen3_driver:
     ft_box:
       enabled: true  # host the simulated ATI Net F/T box (RDT over UDP) fed with the simulated wrench
       address: 127.0.0.1  # IP address the simulated box binds
+      network_namespace: ""  # Linux network namespace (ip netns) the box answers in, as a box on a host of its own; empty = the driver's
       port: 49152  # UDP port of the simulated box (ATI's RDT port; 0 = any free port)
       counts_per_force: 1000000.0  # [counts/N] cfgcpf of the simulated box
       counts_per_torque: 1000000.0  # [counts/(N.m)] cfgcpt of the simulated box

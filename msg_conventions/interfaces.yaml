@@ -296,6 +296,8 @@ nodes:
                    description: "host the simulated ATI Net F/T box (RDT over UDP) fed with the simulated wrench"}
       ft_box.address: {type: string, default: 127.0.0.1, read_only: true,
                    description: "IP address the simulated box binds"}
+      ft_box.network_namespace: {type: string, default: "", read_only: true,
+                   description: "Linux network namespace (ip netns) the simulated box answers in, as a box on a host of its own; empty = the driver's"}
       ft_box.port: {type: integer, default: 49152, unit: "", range: [0, 65535], read_only: true,
                    description: "UDP port of the simulated box (ATI's RDT port; 0 = any free port)"}
       ft_box.counts_per_force: {type: double, default: 1000000.0, unit: counts/N, range: [1.0, 1000000000.0], read_only: true,

@@ -19,6 +19,7 @@ from kinova_safe_compliance.rdt.codec import (
     MAX_BUFFER_SIZE, RDT_PORT, REQUEST_FAULTS, RdtCommand, RdtRecord, check_int, decode_request,
     encode_records)
 from kinova_safe_compliance.rdt.errors import RdtError
+from kinova_safe_compliance.rdt.netns import udp_socket_in
 from kinova_safe_compliance.rdt.status import encode_status
 from kinova_safe_compliance.rdt.transducer import Transducer
 from kinova_safe_compliance.rdt.units import INT32_MAX, INT32_MIN
@@ -93,7 +94,7 @@ class SimulatedNetFt:
     def __init__(self, address: str = "127.0.0.1", port: int = RDT_PORT, *,
                  transducer: Transducer | None = None, buffer_size: int = 1,
                  ft_sequence_step: int = 7, ft_sequence_start: int = 0,
-                 allow_takeover: bool = True) -> None:
+                 allow_takeover: bool = True, network_namespace: str = "") -> None:
         """Bind the socket and reset the box.
 
         Args:
@@ -107,6 +108,8 @@ class SimulatedNetFt:
                 starts at ``-ft_sequence_step mod 2**32``.
             allow_takeover: Whether a start from another address takes a running stream (True,
                 what a real Net F/T does) or is ignored and counted in ``takeovers_refused``.
+            network_namespace: The Linux network namespace the socket is made in ('' = this
+                process's): a box that answers on a host of its own (:mod:`.netns`).
 
         Raises:
             RdtError: A parameter is out of range.
@@ -129,7 +132,7 @@ class SimulatedNetFt:
         self._last_raw = [0] * 6
         self._pending: list[RdtRecord] = []
         self._last_sample: tuple | None = None  # (ft_sequence, status, counts) of the newest record
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock = udp_socket_in(network_namespace)
         try:
             self._sock.bind((address, port))
         except OSError:

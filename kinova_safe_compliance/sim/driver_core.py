@@ -77,10 +77,12 @@ def simulated_box(values: dict, config: SimConfig, ft_step: int = FT_STEP) -> Si
     try:
         return SimulatedNetFt(values["ft_box.address"], values["ft_box.port"], transducer=transducer,
                               ft_sequence_step=ft_step, ft_sequence_start=(-ft_step) % 2**32,
-                              allow_takeover=values["ft_box.allow_takeover"])
+                              allow_takeover=values["ft_box.allow_takeover"],
+                              network_namespace=values.get("ft_box.network_namespace", ""))
     except OSError as error:
+        where = values.get("ft_box.network_namespace", "")
         raise ValueError(f"cannot bind the simulated F/T box to {values['ft_box.address']}:"
-                         f"{values['ft_box.port']}: {error}") from error
+                         f"{values['ft_box.port']}{f' in network namespace {where}' if where else ''}: {error}") from error
 
 
 def _quiet(kind: str, text: str) -> None:
