@@ -103,6 +103,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", [path for path in glob("config/*") if os.path.isfile(path)]),
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
+        (f"share/{PACKAGE}/config/deployments", glob("config/deployments/*.yaml")),
         (f"share/{PACKAGE}/msg_conventions", glob("msg_conventions/*")),
         (f"share/{PACKAGE}/description", glob(f"{PACKAGE}/description/*.xml")),
     ],

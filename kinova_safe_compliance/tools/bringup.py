@@ -24,19 +24,27 @@ node of a lockstep graph; interleaved lockstep runs: 0.55 / 0.79 / 0.60 × realt
 0.47 / 0.45 / 0.60 with). ``--composed`` also delivers the 1 kHz topics in-process
 (:mod:`kinova_safe_compliance.nodes.common.spin`).
 
-Transport (``--transport``): ``shm`` (default) starts the nodes with Fast DDS's shared-memory
-transport only (``FASTDDS_BUILTIN_TRANSPORTS=SHM``), which the measurements in
-``realtime_notes.md`` and ``scripts/bench`` found faster than the default UDP + SHM; processes
-on the same host with the default transports still talk to them (over shared memory). Larger
-shared-memory segments would let a stalled bag recorder lose less, but only an XML profile sets
-them, and with localhost discovery a profile's transport came next to a second, default one
-(two segments per process), and four processes held fewer deadlines in A/B runs (0.969 / 0.979
-against 0.986 / 0.992): :mod:`kinova_safe_compliance.tools.fastdds`.
+Transport and discovery (``--transport``, ``--discovery``): ``shm`` (default) starts the nodes
+with Fast DDS's shared-memory transport only and localhost discovery, which the measurements in
+``scripts/bench`` found fastest on one host; ``udp`` with UDPv4 only; ``auto`` with Fast DDS's
+default of both (processes on one host still use shared memory). Across hosts: ``udp`` or
+``auto``, with ``--discovery subnet`` (multicast) or ``static_peers`` (unicast to the other
+hosts). Larger shared-memory segments would let a stalled bag recorder lose less, but only an XML
+profile sets them, and with localhost discovery a profile's transport came next to a second,
+default one (two segments per process), and four processes held fewer deadlines in A/B runs
+(0.969 / 0.979 against 0.986 / 0.992): :mod:`kinova_safe_compliance.tools.fastdds`.
+
+Deployment (``--deployment FILE``, ``config/deployments/``): the graph spread over hosts
+(:mod:`kinova_safe_compliance.tools.deployment`). This host's part (``--host``, or the host whose
+address is this machine's) runs its nodes with the file's transport and discovery, and the
+addresses of the F/T box; ``--nodes``, ``--transport``, ``--discovery`` and ``--ft-address`` (a
+real box) override the file. docs/deployment.md has the layouts and their figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import os
 import signal
@@ -52,9 +60,11 @@ import yaml
 from kinova_safe_compliance.contract import diagnostic_node
 from kinova_safe_compliance.resources import share_dir
 from kinova_safe_compliance.timing_modes import LOCKSTEP_NICE, mode_overrides
+from kinova_safe_compliance.tools.deployment import (DISCOVERIES, TRANSPORTS, DeploymentError, HostPlan,
+                                                    load_deployment)
 from kinova_safe_compliance.tools.supervision import Action, Supervisor
 
-__all__ = ["GRAPH", "live_view_command", "main", "parse_overrides"]
+__all__ = ["GRAPH", "host_plan", "live_view_command", "local_addresses", "main", "parse_overrides"]
 
 #: Node name → class, in start order: the driver comes last so that, in lockstep, its start gate
 #: finds every subscriber (and the wrench publisher's stream) already there.
@@ -204,28 +214,49 @@ def _start_graph(graph: _Graph, files, timeout_s: float) -> str | None:
     return None
 
 
-def transport_env(transport: str) -> dict:
-    """The environment of the node processes for ``--transport`` (``default`` or ``shm``).
-
-    ``shm`` also sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: a participant with only the
-    shared-memory transport has no UDP multicast, so under the default range (SUBNET) the nodes
-    never discover each other (measured: the graph never came up); shared memory reaches only
-    this host anyway.
-    """
-    env = dict(os.environ)
-    if transport == "shm":
-        env["FASTDDS_BUILTIN_TRANSPORTS"] = "SHM"
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
-    return env
-
-
-def _use_transport(transport: str) -> None:
+def _use_environment(env: dict) -> None:
     """This process (its readiness probe, or the composed graph) on the nodes' transport."""
-    env = transport_env(transport)
     os.environ.update(env)
     for key in set(os.environ) - set(env):
         del os.environ[key]
+
+
+def local_addresses() -> list[str]:
+    """This machine's (this network namespace's) IPv4 addresses, from ``ip -4 -o addr``."""
+    done = subprocess.run(["ip", "-4", "-o", "addr", "show"], capture_output=True, text=True, timeout=10)
+    return [field.split("/")[0] for line in done.stdout.splitlines()
+            for prev, field in zip(line.split(), line.split()[1:]) if prev == "inet"]
+
+
+def host_plan(args) -> HostPlan:
+    """What this host runs: the deployment's part for it, or the whole graph on this host; the
+    command line's choices override the file's."""
+    if args.deployment is None:
+        plan = HostPlan("localhost", tuple(GRAPH), tuple(GRAPH), args.transport or "shm",
+                        args.discovery or "localhost", (), {}, ())
+        if args.ft_address:
+            plan = dataclasses.replace(plan, parameters={
+                "wrench_publisher": {"sensor_address": args.ft_address},
+                "gen3_driver": {"ft_box.enabled": False, "lockstep_wait_for_ft_client": False}})
+    else:
+        deployment = load_deployment(args.deployment)
+        host = args.host or deployment.find_host(local_addresses())
+        plan = deployment.plan(host, transport=args.transport, discovery=args.discovery,
+                               ft_address=args.ft_address, ft_box_netns=args.ft_box_netns)
+    if args.nodes is not None:  # alone, the graph is these nodes; in a deployment, a part of this host's
+        nodes = tuple(name for name in GRAPH if name in args.nodes)
+        if args.deployment and not set(nodes) <= set(plan.nodes):
+            raise DeploymentError(f"--nodes {' '.join(nodes)}: host {plan.host!r} of {args.deployment} runs "
+                                  f"{', '.join(plan.nodes) or 'no node'}; --nodes can only leave some of them out")
+        plan = dataclasses.replace(plan, nodes=nodes, graph=plan.graph if args.deployment else nodes)
+    if args.static_peers:
+        if plan.discovery != "static_peers":
+            raise DeploymentError(f"--static-peers needs --discovery static_peers (discovery is {plan.discovery})")
+        plan = dataclasses.replace(plan, static_peers=tuple(args.static_peers.split(",")))
+    plan.environment({})  # the transport's checks, before anything starts
+    if not plan.nodes:
+        raise DeploymentError(f"host {plan.host!r} runs none of the nodes (a box of its own): nothing to start")
+    return plan
 
 
 def _niceness(args) -> int:
@@ -317,7 +348,7 @@ def _supervise(graph: _Graph, files, args, stop: threading.Event) -> int:
 
 
 def _run_processes(files, args) -> int:
-    _use_transport(args.transport)
+    _use_environment(args.environment)
     graph = _Graph(dict(os.environ), _niceness(args))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -338,7 +369,7 @@ def _run_processes(files, args) -> int:
 
 def _run_composed(files, args) -> int:
     """The composed graph, with ``live_view`` next to it (started first: before nice and priority)."""
-    _use_transport(args.transport)
+    _use_environment(args.environment)
     live_view = _start_live_view(args, dict(os.environ)) if args.live_view else None
     try:
         return _compose(files, args)
@@ -391,10 +422,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
     parser.add_argument("--composed", action="store_true", help="all nodes in this process, one executor")
-    parser.add_argument("--transport", choices=["shm", "default"], default="shm",
-                        help="Fast DDS transports of the nodes: shared memory only (default) or UDP + SHM")
-    parser.add_argument("--nodes", nargs="+", choices=list(GRAPH), default=list(GRAPH),
-                        help="a subset of the graph (default: all four)")
+    parser.add_argument("--transport", choices=TRANSPORTS, default=None,
+                        help="Fast DDS transports of the nodes: shm (shared memory only; the default on one "
+                             "host), udp (UDPv4 only), auto (both); default: the deployment's")
+    parser.add_argument("--discovery", choices=DISCOVERIES, default=None,
+                        help="how the nodes find each other: localhost (the default on one host), subnet "
+                             "(multicast), static_peers (unicast to the deployment's other hosts)")
+    parser.add_argument("--static-peers", default="", metavar="ADDR,ADDR",
+                        help="with --discovery static_peers: these addresses instead of the deployment's")
+    parser.add_argument("--deployment", type=Path, default=None, metavar="FILE",
+                        help="the graph spread over hosts (config/deployments/*.yaml): this host runs its part")
+    parser.add_argument("--host", default=None, help="this host's name in --deployment (default: by its address)")
+    parser.add_argument("--ft-address", default=None, metavar="ADDR",
+                        help="a real F/T box at this address: the wrench publisher reads it, the driver serves none")
+    parser.add_argument("--ft-box-netns", default="", metavar="NAME",
+                        help="the simulated box answers in this network namespace (the test bed's box host)")
+    parser.add_argument("--nodes", nargs="+", choices=list(GRAPH), default=None,
+                        help="a subset of the graph (default: all four, or this host's part of --deployment)")
     parser.add_argument("--config-dir", type=Path, default=None, help="default: the installed config/")
     parser.add_argument("-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                         help="override one parameter of one node (repeatable)")
@@ -418,8 +462,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    nodes = [name for name in GRAPH if name in args.nodes]
-    overrides = mode_overrides(args.mode, nodes)
+    try:
+        plan = host_plan(args)
+    except DeploymentError as error:
+        raise SystemExit(f"bringup: {error}") from None
+    nodes = list(plan.nodes)
+    args.environment = plan.environment(os.environ)
+    for line in plan.notes:
+        print(f"bringup: {line}", flush=True)
+    overrides = mode_overrides(args.mode, plan.graph)
+    for node, values in plan.parameters.items():
+        overrides.setdefault(node, {}).update(values)
     for node, values in parse_overrides(args.param).items():
         if node not in GRAPH:
             raise SystemExit(f"bringup: unknown node {node!r}; nodes: {', '.join(GRAPH)}")

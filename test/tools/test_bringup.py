@@ -15,7 +15,7 @@ from std_srvs.srv import Trigger
 from kinova_safe_compliance.experiments.processes import descendants, free_udp_port
 from kinova_safe_compliance.nodes.common import qos_for
 from kinova_safe_compliance.timing_modes import mode_overrides
-from kinova_safe_compliance.tools.bringup import transport_env
+from kinova_safe_compliance.tools.deployment import transport_environment
 
 from ..conftest import PYTHON, ros_environment
 
@@ -80,7 +80,8 @@ def test_lockstep_turns_priorities_off_and_realtime_keeps_them(monkeypatch):
     assert lockstep["wrench_publisher"]["min_subscribers"] == 1 and realtime["wrench_publisher"]["min_subscribers"] == 0
     assert mode_overrides("lockstep", ("wrench_publisher", "gen3_driver"))["wrench_publisher"]["min_subscribers"] == 0
     monkeypatch.delenv("FASTDDS_BUILTIN_TRANSPORTS", raising=False)
-    shm, default = transport_env("shm"), transport_env("default")
+    shm, default = (transport_environment(os.environ, "shm", "localhost"),
+                    transport_environment(os.environ, "auto", "localhost"))
     assert shm["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM" and shm["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "FASTDDS_BUILTIN_TRANSPORTS" not in default
 
