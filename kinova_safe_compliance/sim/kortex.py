@@ -148,7 +148,8 @@ class KortexArm:
     def start_torque_mode(self, at_first_command: bool = False) -> Result:
         """The Kortex sequence (§2): LOW_LEVEL servoing, a first frame equal to the feedback
         (position = measured, torque = the torque being applied, for continuity), then every
-        actuator to TORQUE. Already in LOW_LEVEL, the current cyclic command is that frame.
+        actuator to TORQUE. Already in LOW_LEVEL, the current cyclic command is that frame. The
+        actuators still in POSITION carry the torque they applied on as hold torque.
 
         Args:
             at_first_command: switch the actuators at the first accepted cyclic command instead
@@ -165,6 +166,12 @@ class KortexArm:
             self.commanded_position[:] = self.measured_position
             self.commanded_torque[:] = self.applied_torque
             self._current = True
+            # The loop's target moves to where the arm is, so its spring no longer carries the
+            # load: the torque being applied goes on as hold torque and fades as the spring takes
+            # the load again (bumpless, as at a fault stop) until the first command switches the
+            # actuators to TORQUE.
+            np.copyto(self.hold_torque, np.where(self._position_mask, self.applied_torque, 0.0))
+            self._holding = bool(self.hold_torque.any())
         if at_first_command and not self._all_torque:
             self.torque_requested = True
             return Result(True, "LOW_LEVEL servoing: TORQUE on joint_1..joint_7 at the first cyclic command")

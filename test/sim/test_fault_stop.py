@@ -138,3 +138,24 @@ def test_every_fault_ends_in_a_gentle_stop_and_recovers(dyn, case, bits):
     assert state.kortex.in_torque_mode and not state.kortex.in_fault
     assert state.command_result.ok and state.kortex.counters.faults == 1
     assert np.degrees(np.abs(state.position_true - held).max()) < 0.5  # compensated, compliant
+
+
+def test_low_level_servoing_begun_before_the_stream_keeps_the_torque_the_arm_holds():
+    """``start_torque_mode(at_first_command=True)`` enters LOW_LEVEL at once, its position target
+    the measured angles, while the actuators stay in POSITION until the controller's first
+    command, in realtime a few hundred steps later. The torque the loop applied goes on as hold
+    torque: without it, the shoulder's torque falls by 17 N.m in one step (the loop's spring
+    loses its deflection) and takes 5 steps to come back."""
+    sim = Gen3Simulation({"reality_gap": True, "seed": 0})
+    sim.attach_payload(1.25)
+    for _ in range(600):  # the POSITION hold settles under the payload
+        sim.step()
+    held = np.array([sim.step().motor_torque for _ in range(401)])
+    chatter = np.abs(np.diff(held, axis=0)).max()  # the hold's own steps (encoder quantisation)
+    assert abs(held[-1, 1]) > 10.0 and chatter < 3.0  # the shoulder carries arm and payload
+    assert sim.start_torque_mode(at_first_command=True).ok
+    tau = np.array([held[-1], *(sim.step().motor_torque for _ in range(400))])  # no command yet
+    steps = np.abs(np.diff(tau, axis=0)).max(axis=1)
+    assert steps[0] < 1.0, steps[:5]  # the step that entered LOW_LEVEL: continuous
+    assert steps.max() <= chatter + 0.1, (steps.max(), chatter)  # the fade hides in the hold's own steps
+    assert np.abs(tau[-1] - held[-1]).max() < 2.0  # and ends where it began: the same load, carried
