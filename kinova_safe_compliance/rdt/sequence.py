@@ -21,7 +21,9 @@ class SequenceTracker:
     record is 1), a backward jump is taken as the restart instead of a reordering. Outside that
     state, a jump back by more than ``reorder_window`` is also taken as a restart, so a stream the
     box restarted on its own cannot be ignored for 2^31 records. Given ``ft_sequence``, a record
-    that does not advance ``rdt_sequence`` but carries a later sample is a new stream too.
+    that does not advance ``rdt_sequence`` but carries a later sample is a new stream too. A
+    first record after the start that continues the old stream (its link was down while the box
+    streamed on) counts the records it skipped over as lost, as any forward gap does.
 
     Attributes:
         lost: Records skipped over by forward gaps [records].
@@ -45,6 +47,7 @@ class SequenceTracker:
         self.restarts = 0
         self._last: int | None = None
         self._last_ft: int | None = None  # ft_sequence of the newest accepted record, if given
+        self._before_restart: int | None = None  # the newest record before expect_restart()
         self._restart_pending = True
 
     @property
@@ -54,6 +57,8 @@ class SequenceTracker:
 
     def expect_restart(self) -> None:
         """Forget the baseline: a start was sent, so the next stream begins at 1."""
+        if self._last is not None:
+            self._before_restart = self._last
         self._last = None
         self._restart_pending = True
 
@@ -68,6 +73,9 @@ class SequenceTracker:
         the new stream's record 1 looked like a duplicate (a lockstep run lost a step so).
         """
         if self._last is None:
+            before, self._before_restart = self._before_restart, None
+            if before is not None and rdt_sequence != 1 and 0 < (rdt_sequence - before) % _MODULUS < _HALF:
+                self.lost += (rdt_sequence - before) % _MODULUS - 1  # the old stream went on meanwhile
             self._last, self._last_ft = rdt_sequence, ft_sequence
             self._restart_pending = rdt_sequence != 1
             return True

@@ -85,3 +85,22 @@ def test_a_start_re_sent_as_the_previous_stream_began_is_not_taken_for_a_duplica
 def test_bad_window_is_rejected(window):
     with pytest.raises(RdtError, match=r"^reorder_window = .* is invalid; expected an integer"):
         SequenceTracker(window)
+
+
+def test_a_stream_that_went_on_while_its_link_was_down_counts_the_records_it_missed():
+    tracker = SequenceTracker()
+    feed(tracker, range(1, 9030))
+    tracker.expect_restart()  # silence: the start re-sent, then re-sent again
+    tracker.expect_restart()
+    assert tracker.accept(10031) is True  # the box streamed on; the link dropped 1001 records
+    assert counters(tracker) == (1001, 0, 0)
+    assert feed(tracker, [1, 2]) == [True, True]  # then the re-sent start's stream from 1
+    assert counters(tracker) == (1001, 0, 1)
+
+
+def test_a_new_stream_after_a_start_counts_nothing_of_the_old_one():
+    tracker = SequenceTracker()
+    feed(tracker, range(1, 500))
+    tracker.expect_restart()
+    assert feed(tracker, [1, 2, 3]) == [True] * 3
+    assert counters(tracker) == (0, 0, 0)
