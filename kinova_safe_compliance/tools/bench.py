@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from kinova_safe_compliance.experiments.processes import ManagedProcess, default_domain_id, descendants, free_udp_port
+from kinova_safe_compliance.tools.deployment import TRANSPORTS
 from kinova_safe_compliance.tools.performance_doc import render_performance
 
 __all__ = ["main", "summarise_controller", "summarise_driver"]
@@ -362,7 +363,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--warmup", type=float, default=7.0,
                         help="[s] realtime run before measuring (torque mode starts at 5 s)")
     parser.add_argument("--composed", action="store_true", help="the four nodes in one process")
-    parser.add_argument("--transport", choices=["shm", "default"], default="shm", help="see bringup --transport")
+    parser.add_argument("--transport", choices=TRANSPORTS, default=None,
+                        help="see bringup --transport (default: shm on one host, the deployment's with --deployment)")
+    parser.add_argument("--deployment", type=Path, default=None, metavar="FILE",
+                        help="the graph split over the test bed's hosts as FILE says (root; "
+                             "kinova_safe_compliance/tools/bench_deployment.py)")
+    parser.add_argument("--link-delay-ms", type=float, default=0.1, help="[ms] --deployment: one-way delay of the links")
+    parser.add_argument("--link-jitter-ms", type=float, default=0.02, help="[ms] --deployment: ± spread of the delay")
+    parser.add_argument("--link-fabric", choices=("relay", "veth"), default="relay",
+                        help="--deployment: the relay's emulated links, or a kernel bridge (no delay: the baseline)")
+    parser.add_argument("--faults", action="store_true",
+                        help="--deployment: also 5 %% loss, a 0.2 s cut and the F/T box unplugged for 1 s")
     parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the lockstep run")
     parser.add_argument("--offline-seconds", type=float, default=5.0, help="[s] simulated; 0 skips the offline run")
     parser.add_argument("--json", type=Path, default=None, help="default: <out>/bench.json")
@@ -382,6 +393,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.deployment is not None:
+        from kinova_safe_compliance.tools.bench_deployment import main as bench_deployment
+
+        return bench_deployment(args, argv)
+    args.transport = args.transport or "shm"
     created = datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"bench-{created}"
     out.mkdir(parents=True, exist_ok=True)
