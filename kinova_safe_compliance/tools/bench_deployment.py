@@ -367,11 +367,13 @@ def render_block(results: dict) -> str:
     """The generated block of docs/deployment.md (Markdown tables of the figures)."""
     rt, link = results["realtime"], results["link"]
     w = rt["window"]
+    speed = results.get("host_speed", {}).get("offline_realtime_factor_osqp", float("nan"))
     lines = [BEGIN, "", f"Run {results['created']} (`{results['command']}`), deployment `{results['deployment']}`, "
              f"transport {results['transport']}, link {link['delay_ms']:g} ± {link['jitter_ms']:g} ms "
              f"({'kernel bridge' if results.get('fabric') == 'veth' else 'relay'}), "
-             f"{rt['seconds']:.0f} s windows; "
-             f"machine: {results['machine']['cpu']}, {results['machine']['cores']} cores.", "",
+             f"{rt['seconds']:.0f} s windows; machine: {results['machine']['cpu']}, {results['machine']['cores']} "
+             f"cores, offline_realtime_factor {speed:.1f} "
+             "at the start (the host's speed: figures of runs at different speeds do not compare).", "",
              "| figure | measured | target |", "|---|---|---|",
              f"| deadline_hit_fraction | {_fmt(w, 'deadline_hit_fraction')} | ≥ 0.99 |",
              f"| latency p50 / p99 / max [µs] | {w['latency_us']['p50']:.0f} / {w['latency_us']['p99']:.0f} / "
@@ -437,6 +439,11 @@ def main(args, argv) -> int:
                "fabric": args.link_fabric, "link": {"delay_ms": link.delay_ms, "jitter_ms": link.jitter_ms},
                "machine": machine()}
     try:
+        # This machine's speed varies by the hour (the same code held 0.99 of the deadlines at one
+        # speed and 0.6 at another): the cores' offline factor is the yardstick of the run.
+        from kinova_safe_compliance.bench.offline import offline_realtime_factor
+        results["host_speed"] = {"offline_realtime_factor_osqp": offline_realtime_factor(2.0, solver="osqp")[
+            "offline_realtime_factor"]}
         print(f"bench: realtime across {len(deployment.hosts)} hosts, {args.seconds:g} s ...", file=sys.stderr,
               flush=True)
         results["realtime"] = run_realtime(path, deployment, link, args.seconds, args.warmup, tmp, domain,

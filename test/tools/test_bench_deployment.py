@@ -47,7 +47,7 @@ def _results() -> dict:
             "torque_step_nm": {"quiet": 0.8}}
     return {"created": "20261224-120000", "command": "scripts/bench --deployment x.yaml --faults",
             "deployment": "x.yaml", "transport": "udp", "link": {"delay_ms": 0.1, "jitter_ms": 0.02},
-            "machine": {"cpu": "EPYC", "cores": 2},
+            "machine": {"cpu": "EPYC", "cores": 2}, "host_speed": {"offline_realtime_factor_osqp": 7.43},
             "realtime": {"window": _window(0.9912, 1234.0), "faults": [], "seconds": 30.0,
                          "cpu_percent": {"gen3_driver": 44.0}},
             "lockstep": {"bit_for_bit": True, "digest_across_hosts": "ab", "digest_one_host": "ab",
@@ -59,6 +59,7 @@ def test_the_block_states_figures_targets_and_faults():
     block = render_block(_results())
     assert block.startswith(BEGIN) and block.endswith(END)
     assert "| deadline_hit_fraction | 0.9912 | ≥ 0.99 |" in block
+    assert "offline_realtime_factor 7.4 at the start" in block
     assert "600 / 1234 / 2000 | p99 ≤ 1500 |" in block
     assert "bit for bit (ab vs ab); lockstep_realtime_factor 0.65" in block
     assert "| loss | 0 | 0.8800 (whole window) | 1400 | 50 / 1000 | – / 0.80 / – / – / – |" in block
