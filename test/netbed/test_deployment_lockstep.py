@@ -87,7 +87,7 @@ def one_host_digest(tmp_path_factory) -> str:
     return digest_of(text, "one host")
 
 
-def spread(bed: Bed, deployment: str, tmp_path: Path, robot_args=()) -> tuple[str, dict]:
+def spread(bed: Bed, deployment: str, tmp_path: Path, robot_args=(), both_args=()) -> tuple[str, dict]:
     """The graph over ``bed`` as ``deployment`` places it: the robot's log once its bringup ended,
     and the relay's figures (before the control side is ended by the bed's teardown)."""
     path = DEPLOYMENTS / deployment
@@ -98,7 +98,7 @@ def spread(bed: Bed, deployment: str, tmp_path: Path, robot_args=()) -> tuple[st
                                                      *robot_args))):
         logs[host] = tmp_path / f"{host}.log"
         with logs[host].open("w") as out:
-            processes[host] = bed.run(host, bringup("--deployment", str(path), "--host", host, *extra),
+            processes[host] = bed.run(host, bringup("--deployment", str(path), "--host", host, *both_args, *extra),
                                       stdout=out, stderr=subprocess.STDOUT, env=environment())
     text = finished(processes["robot"], logs["robot"], f"the robot's bringup ({deployment})")
     stats = bed.stats()
@@ -109,10 +109,13 @@ def spread(bed: Bed, deployment: str, tmp_path: Path, robot_args=()) -> tuple[st
     return text, stats
 
 
-def test_two_hosts_run_gives_the_one_host_state_digest(bed_allowed, one_host_digest, tmp_path):
+@pytest.mark.parametrize("discovery", ["subnet", "static_peers"])
+def test_two_hosts_run_gives_the_one_host_state_digest(bed_allowed, one_host_digest, tmp_path, discovery):
+    """Multicast discovery (the file's) and unicast to the other host (``ROS_STATIC_PEERS``, for
+    networks that drop multicast) find the same graph."""
     with Bed(["robot", "control"], LINK) as bed:
         assert bed.addresses == {"robot": "10.77.0.1", "control": "10.77.0.2"}
-        text, stats = spread(bed, "two_hosts.yaml", tmp_path)
+        text, stats = spread(bed, "two_hosts.yaml", tmp_path, both_args=("--discovery", discovery))
     assert digest_of(text, "two hosts") == one_host_digest
     assert stats["links"]["robot>control"]["frames"] > 500  # the records and the states crossed the link
     assert bed.residue() == []
