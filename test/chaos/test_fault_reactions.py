@@ -279,6 +279,7 @@ def test_controller_killed(graph, chaos_report):
 def test_controller_frozen_for_half_a_second(graph, chaos_report):
     k0 = enter_torque_mode(graph)
     graph.set_timeout(SILENT_TIMEOUT_S)
+    graph.run_for(2)  # the driver takes a parameter change at its next step: the stop must come after it
     graph.signal("qp_controller", signal.SIGSTOP)
     stop = time.monotonic()
     graph.spin_until(lambda: time.monotonic() - stop > 0.5, what="0.5 s")
