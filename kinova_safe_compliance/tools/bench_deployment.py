@@ -35,7 +35,6 @@ import dataclasses
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -47,6 +46,7 @@ import numpy as np
 from kinova_safe_compliance.experiments.processes import default_domain_id, free_udp_port
 from kinova_safe_compliance.resources import share_dir
 from kinova_safe_compliance.tools.bench import (_cpu_ticks, _node_processes, _percentiles, machine, summarise_driver)
+from kinova_safe_compliance.tools.bringup import stop_process_groups
 from kinova_safe_compliance.tools.deployment import Deployment, load_deployment
 from kinova_safe_compliance.wire.topics import TOPICS
 
@@ -84,19 +84,6 @@ def _wait_for(log: Path, pattern: str, timeout_s: float, processes) -> bool:
             return False
         time.sleep(0.05)
     return False
-
-
-def _stop(processes, grace_s: float = 30.0) -> None:
-    for process in processes:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGINT)
-    deadline = time.monotonic() + grace_s
-    for process in processes:
-        try:
-            process.wait(timeout=max(deadline - time.monotonic(), 0.1))
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
 
 
 class _BedGraph:
@@ -176,10 +163,10 @@ class _BedGraph:
 
     def stop(self) -> None:
         """The driver's host first (its per-step log), then the others, then the recorder."""
-        _stop([self.hosts[self.driver_host].process] if self.driver_host in self.hosts else [])
-        _stop([h.process for name, h in self.hosts.items() if name != self.driver_host])
+        stop_process_groups([self.hosts[self.driver_host].process] if self.driver_host in self.hosts else [], 30.0)
+        stop_process_groups([h.process for name, h in self.hosts.items() if name != self.driver_host], 30.0)
         if self.recorder is not None:
-            _stop([self.recorder.process])
+            stop_process_groups([self.recorder.process], 30.0)
 
     def log_text(self, host: str) -> str:
         return self.hosts[host].log.read_text(errors="replace")

@@ -64,7 +64,8 @@ from kinova_safe_compliance.tools.deployment import (DISCOVERIES, TRANSPORTS, De
                                                     load_deployment)
 from kinova_safe_compliance.tools.supervision import Action, Supervisor
 
-__all__ = ["GRAPH", "host_plan", "live_view_command", "local_addresses", "main", "parse_overrides"]
+__all__ = ["GRAPH", "host_plan", "live_view_command", "local_addresses", "main", "parse_overrides",
+           "stop_process_groups"]
 
 #: Node name → class, in start order: the driver comes last so that, in lockstep, its start gate
 #: finds every subscriber (and the wrench publisher's stream) already there.
@@ -150,10 +151,11 @@ class _Graph:
         return sorted(ended, key=lambda item: item[0] != "gen3_driver")
 
     def stop(self, grace_s: float = 10.0) -> None:
-        _stop([*self.tools.values(), *self.procs.values()], grace_s)
+        stop_process_groups([*self.tools.values(), *self.procs.values()], grace_s)
 
 
-def _stop(procs, grace_s: float) -> None:
+def stop_process_groups(procs, grace_s: float) -> None:
+    """SIGINT to each process's group, then SIGKILL to those still running after ``grace_s``."""
     for proc in procs:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
@@ -375,7 +377,7 @@ def _run_composed(files, args) -> int:
         return _compose(files, args)
     finally:
         if live_view is not None:
-            _stop([live_view], 10.0)
+            stop_process_groups([live_view], 10.0)
 
 
 def _compose(files, args) -> int:
