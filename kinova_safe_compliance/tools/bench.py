@@ -391,6 +391,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def headline(results: dict) -> dict:
+    """The figures a reader looks for first, at the JSON's top level."""
+    flat = {"rate_hz": results["realtime"]["rate_hz"],
+            "deadline_hit_fraction": results["realtime"]["deadline_hit_fraction"],
+            "latency_us": results["realtime"]["latency_us"]}
+    if "lockstep" in results:
+        flat["lockstep_realtime_factor"] = results["lockstep"]["lockstep_realtime_factor"]
+    if "offline" in results:
+        flat["offline_realtime_factor"] = {s: r["offline_realtime_factor"] for s, r in results["offline"].items()}
+    return flat
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.deployment is not None:
@@ -429,14 +441,7 @@ def main(argv=None) -> int:
     except (RuntimeError, OSError) as error:
         print(f"bench: failed: {error}", file=sys.stderr)
         return 1
-    flat = {"rate_hz": results["realtime"]["rate_hz"],
-            "deadline_hit_fraction": results["realtime"]["deadline_hit_fraction"],
-            "latency_us": results["realtime"]["latency_us"]}
-    if "lockstep" in results:
-        flat["lockstep_realtime_factor"] = results["lockstep"]["lockstep_realtime_factor"]
-    if "offline" in results:
-        flat["offline_realtime_factor"] = {s: r["offline_realtime_factor"] for s, r in results["offline"].items()}
-    results = {**flat, **results}
+    results = {**headline(results), **results}
     json_path = args.json or out / "bench.json"
     json_path.parent.mkdir(parents=True, exist_ok=True)
     json_path.write_text(json.dumps(results, indent=2) + "\n")
