@@ -22,9 +22,8 @@ import math
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
-from kinova_safe_compliance.control.constraints.force_limit import JACOBIAN_DAMPING
+from kinova_safe_compliance.control.constraints.force_limit import contact_wrench
 from kinova_safe_compliance.control.exceptions import ControlError
 
 __all__ = ["REACTIONS", "CollisionReflex", "ContactForce", "ReflexError", "ReflexEvent"]
@@ -149,7 +148,9 @@ class CollisionReflex:
 
 
 class ContactForce:
-    """‖F̂‖ [N] at a frame from (q, τ̂e): the force part of (J Jᵀ + μ² I)⁻¹ J τ̂e, J in base axes.
+    """‖F̂‖ [N] at a frame from (q, τ̂e): the force part of the force limit's
+    :func:`~kinova_safe_compliance.control.constraints.force_limit.contact_wrench`, J in base axes
+    (inf where it has none).
 
     Args:
         dynamics: a ``Gen3Dynamics`` (its Pinocchio model; this class keeps its own data).
@@ -164,7 +165,5 @@ class ContactForce:
     def __call__(self, q, tau_ext) -> float:
         J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float), self.frame_id,
                                      pin.LOCAL_WORLD_ALIGNED)
-        JJt = J.dot(J.T)
-        JJt.flat[::7] += JACOBIAN_DAMPING
-        _, F, info = lapack.dposv(JJt, J.dot(np.asarray(tau_ext, dtype=float)))
-        return float(np.linalg.norm(F[:3])) if info == 0 else math.inf
+        force = float(np.linalg.norm(contact_wrench(J, np.asarray(tau_ext, dtype=float))[:3]))
+        return force if math.isfinite(force) else math.inf

@@ -81,10 +81,19 @@ from kinova_safe_compliance.control.constraints.constraint import Constraint, In
 from kinova_safe_compliance.control.exceptions import ConstraintDefinitionError
 from kinova_safe_compliance.description import FRAMES
 
-__all__ = ["ForceLimit", "JACOBIAN_DAMPING"]
+__all__ = ["ForceLimit", "JACOBIAN_DAMPING", "contact_wrench"]
 
 #: μ² [-] added to the diagonal of J Jᵀ in F̂ = (J Jᵀ + μ² I)⁻¹ J τ̂e.
 JACOBIAN_DAMPING = 1e-6
+
+
+def contact_wrench(J: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
+    """F̂ = (J Jᵀ + μ² I)⁻¹ J τ̂e [N; N.m]: the wrench at a frame that τ̂e amounts to, J (6x7) the
+    frame's Jacobian in base axes; NaN where J Jᵀ + μ² I is not positive definite."""
+    JJt = J.dot(J.T)
+    JJt.flat[::7] += JACOBIAN_DAMPING  # the diagonal of the 6x6
+    _, F, info = lapack.dposv(JJt, J.dot(tau_ext))
+    return F if info == 0 else np.full(6, np.nan)
 
 
 class ForceLimit(Constraint):
@@ -123,12 +132,8 @@ class ForceLimit(Constraint):
         self._gain2, self._gain_x2 = self.gain * self.gain, 2.0 * self.gain  # ω², 2ω
 
     def contact_wrench(self, state) -> np.ndarray:
-        """F̂ = (J Jᵀ + μ² I)⁻¹ J τ̂e [N; N.m] at the frame, base axes (τ̂e as measured)."""
-        J = state.frame_jacobian(self.frame, "world")
-        JJt = J.dot(J.T)
-        JJt.flat[::7] += JACOBIAN_DAMPING  # the diagonal of the 6x6
-        _, F, info = lapack.dposv(JJt, J.dot(state.tau_ext_measured))
-        return F if info == 0 else np.full(6, np.nan)
+        """F̂ [N; N.m] at the frame, base axes, from this tick's τ̂e as measured (:func:`contact_wrench`)."""
+        return contact_wrench(state.frame_jacobian(self.frame, "world"), state.tau_ext_measured)
 
     def compute_qp_inequalities(self, state) -> Inequalities:
         """One row while F̂_N ≥ ``activation_force``, none below (or if F̂ is not finite).
