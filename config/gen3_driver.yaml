@@ -12,6 +12,7 @@ gen3_driver:
     lockstep_wait_for_ft_client: true  # lockstep start gate: wait for an RDT client of the simulated box
     lockstep_start_settle_s: 0.5  # [s] lockstep start gate: held this long before state 0 (late readers)
     lockstep_start_timeout_s: 60.0  # [s] lockstep: state 0 unanswered this long ends the driver with code 2
+    lockstep_recorder_lag_s: 0.0  # [s] lockstep: hold the step while a recorder (/bag_record/progress) is this far behind in simulation time; 0 = never wait
     status_rate_hz: 50.0  # [Hz] rate of /gen3/status
     scenario_file: ""  # YAML list of timed simulation actions (kinova_safe_compliance.sim.schedule); empty = none
     publish_ground_truth: true  # publish /sim/external_torque and /sim/ft_wrench every step (while subscribed)

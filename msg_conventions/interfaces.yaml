@@ -178,6 +178,15 @@ topics:
     frame_id: ""
     fields:
       clock: "[s] simulation time, published in lockstep mode only"
+  /bag_record/progress:
+    type: rosgraph_msgs/msg/Clock
+    publisher: bag_record
+    subscribers: [gen3_driver]
+    rate_hz: 100
+    qos: reliable
+    frame_id: ""
+    fields:
+      clock: "[s] stamp of the newest /gen3/joint_states the recorder has written: sent once the stamps have advanced 10 ms, and whenever the recorder has caught up (1 ms with nothing new); the lockstep driver paces the graph on it (lockstep_recorder_lag_s)"
   /sim/external_torque:
     type: sensor_msgs/msg/JointState
     publisher: gen3_driver
@@ -286,6 +295,8 @@ nodes:
                    description: "lockstep start gate: publish state 0 only once the gate has held this long; the counts are the writers' side of each match, and a subscriber whose own side comes later loses what was sent before (a recorder lost states 0-8)"}
       lockstep_start_timeout_s: {type: double, default: 60.0, unit: s, range: [1.0, 3600.0], read_only: true,
                    description: "lockstep: wall time state 0 may wait for its first command (republished every 0.1 s meanwhile); then the driver says why and exits with code 2 instead of waiting for ever"}
+      lockstep_recorder_lag_s: {type: double, default: 0.0, unit: s, range: [0.0, 10.0], read_only: true,
+                   description: "lockstep: hold the answered state's step while a recorder reporting on /bag_record/progress is more than this much simulation time behind it, so that a recorder outpaced by the graph loses no best-effort sample; a recorder that leaves the graph no longer holds it; 0 = never wait"}
       status_rate_hz: {type: double, default: 50.0, unit: Hz, range: [1.0, 1000.0], read_only: true,
                    description: "rate of /gen3/status"}
       scenario_file: {type: string, default: "", read_only: true,

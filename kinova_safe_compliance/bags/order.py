@@ -3,15 +3,13 @@ order in which the recorder took them (no ROS import)."""
 
 from __future__ import annotations
 
-import struct
-
 from rosbags.interfaces import Nodetype
 
 from kinova_safe_compliance.bags.io import TYPESTORE
+from kinova_safe_compliance.wire.cdr import leading_stamp_ns
 
 __all__ = ["header_stamp_ns", "in_stamp_order"]
 
-_NS = 1_000_000_000
 _HEADERED: dict[str, bool] = {}  # message type → starts with a Header (or a Time)
 
 
@@ -20,8 +18,7 @@ def header_stamp_ns(msgtype: str, raw: bytes) -> int | None:
     ``None`` for other types and for bytes too short to hold one."""
     if len(raw) < 12 or not _first_field_is_header(msgtype):
         return None
-    sec, nanosec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
-    return sec * _NS + nanosec
+    return leading_stamp_ns(raw)
 
 
 def _first_field_is_header(msgtype: str) -> bool:

@@ -10,7 +10,8 @@ A :class:`Trial` is data (scenario actions, parameter overrides, topics to recor
 3. start ``bringup --mode lockstep``; the driver's start gate waits for the estimator, the
    controller *and* the recorder on ``/gen3/joint_states``, and for the wrench publisher's
    stream, which waits for the estimator and the recorder on ``/ft_sensor/wrench``; so no sample
-   is published before the recorder listens;
+   is published before the recorder listens; and it holds its steps while the recorder is more
+   than ``RECORDER_LAG_S`` behind (``lockstep_recorder_lag_s``), so none is lost after;
    the scenario's last action is ``end``: the driver exits 0 and bringup with it;
 4. wait for bringup (bounded by ``timeout_s``), then stop the recorder with SIGINT so that it
    closes the bag;
@@ -41,6 +42,9 @@ __all__ = ["Trial", "TrialError", "TrialResult", "TrialRunner", "format_paramete
 _RECORDER_READY = "bag_record: recording"
 _LISTENERS = 2  # torque_estimator and qp_controller subscribe to /gen3/joint_states
 _WRENCH_LISTENERS = 1  # torque_estimator subscribes to /ft_sensor/wrench
+# The recorder may be this far behind the graph [s of simulation time]: well inside what its
+# queues and the publishers' shared-memory segments hold (~130 steps, tools/fastdds.py).
+RECORDER_LAG_S = 0.05
 
 
 class TrialError(KinovaSafeComplianceError):
@@ -183,8 +187,9 @@ class TrialRunner:
         # which waits for it) only starts once the recorder listens there too.
         listeners = _LISTENERS + (TOPICS.gen3.joint_states in trial.topics)
         wrench_listeners = _WRENCH_LISTENERS + (TOPICS.ft_sensor.wrench in trial.topics)
+        pace = RECORDER_LAG_S if TOPICS.gen3.joint_states in trial.topics else 0.0
         fixed = {"gen3_driver": {"scenario_file": str(scenario), "ft_box.port": port,
-                                 "lockstep_min_subscribers": listeners},
+                                 "lockstep_min_subscribers": listeners, "lockstep_recorder_lag_s": pace},
                  "wrench_publisher": {"sensor_port": port, "min_subscribers": wrench_listeners}}
         merged = {node: dict(values) for node, values in trial.parameters.items()}
         for node, values in fixed.items():

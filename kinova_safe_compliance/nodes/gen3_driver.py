@@ -13,6 +13,10 @@ speaking RDT over UDP, fed with the simulated wrench. The in-process lockstep en
   state (same ``header.stamp``) arrives, so runs are reproducible bit for bit whatever the load;
   :class:`~kinova_safe_compliance.sim.lockstep_gate.LockstepGate` decides the start, the
   republishing of state 0, the give-up and the step without a command after ``lockstep_timeout_s``.
+  With ``lockstep_recorder_lag_s`` > 0, an answered state's step is held while a recorder reporting
+  on ``/bag_record/progress`` is that far behind
+  (:class:`~kinova_safe_compliance.sim.lockstep_gate.RecorderPace`), so the recording keeps every
+  best-effort sample; a recorder that leaves no longer holds the graph.
 
 The node loop (:mod:`kinova_safe_compliance.nodes.common.spin`) drives both: the steps or the 1 ms
 lockstep checks are its deadlines, ``/gen3/joint_command`` its hot subscription; services, /sim
@@ -49,7 +53,8 @@ from kinova_safe_compliance.nodes.driver_messages import (
 from kinova_safe_compliance.rejections import RejectionCounts
 from kinova_safe_compliance.sim import JointCommand
 from kinova_safe_compliance.sim.driver_core import FT_STEP, DriverCore, DriverMessages, simulated_box, stamp_ns
-from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate
+from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate, RecorderPace
+from kinova_safe_compliance.wire.cdr import CdrError, leading_stamp_ns
 from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["Gen3DriverNode", "main"]
@@ -63,6 +68,7 @@ STATES, COMMAND, STATUS = TOPICS.gen3.joint_states, TOPICS.gen3.joint_command, T
 CLOCK, DIAGNOSTICS, GRAVITY = TOPICS.clock, TOPICS.diagnostics, TOPICS.ft_sensor.gravity
 TRUE_TAU_E, TRUE_WRENCH = TOPICS.sim.external_torque, TOPICS.sim.ft_wrench
 PAYLOAD, DROP_WEIGHT, APPLY_WRENCH = TOPICS.sim.payload, TOPICS.sim.drop_weight, TOPICS.sim.apply_wrench
+RECORDER_PROGRESS = TOPICS.bag_record.progress
 _CONTRACT = load_contract()
 
 
@@ -95,11 +101,14 @@ class Gen3DriverNode(Node):
         self.io = self.messages.io
         self.box = simulated_box(values, self.sim.effective_config, FT_STEP) if values["ft_box.enabled"] else None
         self.rejections = RejectionCounts()
-        self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0}
+        self.counters = {"malformed": 0, "late": 0, "missed_ticks": 0, "overruns": 0, "steps": 0,
+                         "recorder_holds": 0}
         self._newest: JointCommand | None = None
+        self._held: JointCommand | None = None  # lockstep: the answer whose step waits for the recorder
         self._awaiting_ns: int | None = None  # stamp of the published state awaiting its command
         self.gate = LockstepGate(time.monotonic(), values["lockstep_start_settle_s"],
                                  values["lockstep_start_timeout_s"]) if self.lockstep else None
+        self.pace = RecorderPace(round(values["lockstep_recorder_lag_s"] * _NS) if self.lockstep else 0)
         self.exit_code = 0
         self._status_mode = None  # the servoing mode of the last /gen3/status
         self._make_interfaces(values)
@@ -121,6 +130,14 @@ class Gen3DriverNode(Node):
         command_type, _, command_qos = _endpoint(COMMAND)
         self.hot_subscriptions = [sub(command_type, COMMAND, self._on_command, command_qos,
                                       callback_group=hot_group(self.spin_mode), raw=True)]
+        self._sub_progress = None
+        if self.pace.lag_ns:
+            # On the loop's wait set, not the executor's: there (a turn every 20 ms, one message
+            # a turn) the reports fell behind, and a 5 s trial took 51 s of wall time, not 16.
+            progress_type, _, progress_qos = _endpoint(RECORDER_PROGRESS)
+            self._sub_progress = sub(progress_type, RECORDER_PROGRESS, self._on_recorder_progress, progress_qos,
+                                     callback_group=hot_group(self.spin_mode), raw=True)
+            self.hot_subscriptions.append(self._sub_progress)
         for topic in (PAYLOAD, DROP_WEIGHT, APPLY_WRENCH):
             msg_type, _, qos = _endpoint(topic)
             checked_subscription(self, msg_type, topic, lambda msg, topic=topic: self._on_sim_request(topic, msg),
@@ -167,6 +184,9 @@ class Gen3DriverNode(Node):
         self._step(command)
 
     def _lockstep_watch(self) -> None:
+        if self._held is not None:  # answered: only the recorder's progress is awaited
+            self._step_held()
+            return
         gate, ready = self.gate, False
         if not gate.started:
             if self.box is not None:
@@ -277,7 +297,27 @@ class Gen3DriverNode(Node):
         if not self.lockstep:
             self._newest = command
         elif answers and self.gate.on_answer():
-            self._step(command)
+            self._held = command
+            if not self._step_held():
+                self.counters["recorder_holds"] += 1
+
+    def _step_held(self) -> bool:
+        """Lockstep: the answered state steps unless a recorder still present is too far behind;
+        returns whether it stepped."""
+        if self.pace.behind(self._awaiting_ns) and self._sub_progress.get_publisher_count():
+            return False
+        command, self._held = self._held, None
+        self._step(command)
+        return True
+
+    def _on_recorder_progress(self, msg) -> None:
+        try:
+            self.pace.progress(leading_stamp_ns(msg))
+        except CdrError as error:
+            self._reject(RECORDER_PROGRESS, error)
+            return
+        if self._held is not None:
+            self._step_held()
 
     def _apply_due(self) -> None:
         """Realtime: apply the scenario actions due at the start, ending at once on ``end``."""

@@ -11,7 +11,7 @@ from kinova_safe_compliance.sim.config import (
     ModelErrorConfig, PositionLoopConfig, SceneConfig, SimConfig, TorqueSensorConfig)
 from kinova_safe_compliance.sim.errors import CommandError, SimulationError
 from kinova_safe_compliance.sim.kortex import KortexArm
-from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate
+from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate, RecorderPace
 from kinova_safe_compliance.sim.params import ParamSpec, parameter_specs
 from kinova_safe_compliance.sim.kortex_types import (
     ArmState, ControlMode, Fault, KortexCounters, KortexStatus, Result, ServoingMode)
@@ -35,6 +35,7 @@ __all__ = [
     "KortexCounters",
     "KortexStatus",
     "LockstepGate",
+    "RecorderPace",
     "ModelErrorConfig",
     "ParamSpec",
     "PositionLoopConfig",

@@ -17,6 +17,12 @@ own: every method takes ``now`` [s, monotonic]) so that each transition is teste
   republishing for ever.
 * Timeout. Once answered, a state unanswered for ``timeout_s`` (dynamic, passed at each tick) is
   stepped without a command (the node counts it as missed).
+
+:class:`RecorderPace` adds one rule to stepping: an answered state waits while a recorder that
+reports its progress is too far behind. The 1 kHz topics are best effort, and the lockstep graph
+runs as fast as its nodes can; a recorder starved of CPU for a few hundred steps would lose
+samples, and a bag with a gap no longer replays. Held back, it loses none, and the run's steps
+are the same ones, only later.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from __future__ import annotations
 import enum
 import math
 
-__all__ = ["GateAction", "LockstepGate"]
+__all__ = ["GateAction", "LockstepGate", "RecorderPace"]
 
 
 class GateAction(enum.Enum):
@@ -103,3 +109,34 @@ class LockstepGate:
         phase = ("gave up" if self.gave_up else "answered" if self.answered
                  else "started" if self.started else "gated")
         return f"LockstepGate({phase}, settle_s={self.settle_s}, start_timeout_s={self.start_timeout_s})"
+
+
+class RecorderPace:
+    """Whether the state awaiting its step may step, given the recorder's progress.
+
+    Args:
+        lag_ns: how far the recorder may be behind the state [ns of simulation time]; 0: never
+            hold.
+    """
+
+    def __init__(self, lag_ns: int):
+        if lag_ns < 0:
+            raise ValueError(f"the recorder's lag must be >= 0 ns, not {lag_ns}")
+        self.lag_ns = lag_ns
+        self.written_ns: int | None = None  # the stamp of the recorder's last report [ns]
+
+    def progress(self, stamp_ns: int) -> None:
+        """The recorder reports the joint state it wrote last, stamped ``stamp_ns`` (reports come
+        in order, over a reliable topic)."""
+        self.written_ns = stamp_ns
+
+    def behind(self, state_ns: int) -> bool:
+        """Whether the recorder is more than ``lag_ns`` behind the state stamped ``state_ns``
+        (before its first report, it counts as behind every state past ``lag_ns``)."""
+        if self.lag_ns == 0:
+            return False
+        written = -1 if self.written_ns is None else self.written_ns
+        return state_ns - written > self.lag_ns
+
+    def __repr__(self) -> str:
+        return f"RecorderPace(lag_ns={self.lag_ns}, written_ns={self.written_ns})"

@@ -18,6 +18,11 @@ none arrive, every 50 ms. A recorder killed with SIGKILL (or by a crash, or the 
 leaves that directory with an unfinished MCAP file and no ``metadata.yaml``; ``bag_replay`` and
 :func:`~kinova_safe_compliance.bags.read_bag` read it up to its last complete chunk and say how
 much that is.
+
+While it records ``/gen3/joint_states`` it reports on ``/bag_record/progress`` the stamp of the
+newest one written (:mod:`kinova_safe_compliance.bags.progress`); a lockstep driver with
+``lockstep_recorder_lag_s`` holds the graph while the recorder is that far behind, so a lockstep
+recording keeps every sample however slow the recorder is.
 """
 
 from __future__ import annotations
@@ -34,18 +39,24 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, qos_profile
+from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, header_stamp_ns, qos_profile
+from kinova_safe_compliance.bags.progress import ProgressReport
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, remove_unused_ports, with_profile
 
 __all__ = ["BagRecorder", "default_topics", "main"]
 
 _DEPTH = 10000  # 2.5 s of the four 1 kHz streams: a recorder starved of CPU for a while catches up
+_STATES = "/gen3/joint_states"  # the stream whose progress the recorder reports
+_PROGRESS = "/bag_record/progress"
+_CAUGHT_UP_S = 0.001  # a wait this long with nothing new, and the recorder reports that it has caught up
 
 
 def default_topics() -> list[str]:
-    """Every topic of the contract (the graph's outputs, its inputs and the ground truth)."""
-    return list(load_contract().topics)
+    """Every topic of the contract (the graph's outputs, its inputs and the ground truth) but the
+    recorder's own progress."""
+    contract = load_contract()
+    return [topic for topic in contract.topics if contract.topic(topic)["publisher"] != "bag_record"]
 
 
 def contract_qos(topic: str, **changes) -> QoSProfile:
@@ -68,7 +79,8 @@ class BagRecorder(Node):
     :meth:`take` waits on the subscriptions and drains each one with ``take_message`` directly:
     the executor's per-message task and callback machinery would cost several times more CPU,
     which at 4 kHz of messages on a loaded 2-core machine is what decides whether any is lost.
-    (Spinning the node in an executor works too: the callbacks write the same way.)
+    (Spinning the node in an executor works too: the callbacks write the same way, and report
+    every joint state's progress.)
     """
 
     def __init__(self, writer: BagWriter, topics: list[str], **kwargs):
@@ -86,14 +98,27 @@ class BagRecorder(Node):
             sub = self.create_subscription(message_type(msgtype), topic, self._writer_for(topic), qos, raw=True)
             self._subs.append((sub, topic))
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, self.context.handle)
+        self.progress = ProgressReport()
+        self._states_type = contract.topic(_STATES)["type"]
+        self._pub_progress = None
+        if _STATES in topics:
+            entry = contract.topic(_PROGRESS)
+            self._pub_progress = self.create_publisher(message_type(entry["type"]), _PROGRESS,
+                                                       contract_qos(_PROGRESS))
         self._sim_time = self.get_parameter("use_sim_time").value
 
     def _now_ns(self) -> int:
         # ROS time is the system clock unless use_sim_time: then ask the node's clock.
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
 
+    def wait_s(self, idle_s: float) -> float:
+        """How long the next :meth:`take` may wait: ``idle_s``, or the short wait after which an
+        unreported progress is reported (the lockstep driver may be holding for it)."""
+        return _CAUGHT_UP_S if self._pub_progress is not None and self.progress.pending else idle_s
+
     def take(self, timeout_s: float) -> int:
-        """Wait up to ``timeout_s`` for messages, write every one queued; returns how many."""
+        """Wait up to ``timeout_s`` for messages, write every one queued, and report the progress
+        when it is due; returns how many were written."""
         wait_set = self._wait_set
         wait_set.clear_entities()
         for sub, _ in self._subs:
@@ -108,13 +133,33 @@ class BagRecorder(Node):
                 while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
                     self.writer.write(topic, self._now_ns(), taken[0])
                     count += 1
+                    if topic == _STATES:
+                        self._written(taken[0])
+        self._report(caught_up=count == 0)
         return count
+
+    def _written(self, raw: bytes) -> None:
+        stamp = header_stamp_ns(self._states_type, raw)
+        if stamp is not None:
+            self.progress.written(stamp)
+
+    def _report(self, caught_up: bool) -> None:
+        if self._pub_progress is None:
+            return
+        stamp = self.progress.due(caught_up)
+        if stamp is not None:
+            msg = self._pub_progress.msg_type()
+            msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+            self._pub_progress.publish(msg)
 
     def _writer_for(self, topic: str):
         clock = self.get_clock()
 
         def write(data: bytes) -> None:
             self.writer.write(topic, clock.now().nanoseconds, data)
+            if topic == _STATES:  # a callback cannot tell that it has caught up: report each one
+                self._written(data)
+                self._report(caught_up=True)
         return write
 
 
@@ -123,7 +168,7 @@ def _drain(node: BagRecorder, quiet_s: float = 0.2, limit_s: float = 2.0) -> Non
     end = time.monotonic() + limit_s
     quiet_since = time.monotonic()
     while time.monotonic() < end and time.monotonic() - quiet_since < quiet_s:
-        if node.take(0.02):
+        if node.take(node.wait_s(0.02)):
             quiet_since = time.monotonic()
 
 
@@ -163,7 +208,7 @@ def main(argv=None) -> int:
           f"{writer.staged}, on disk but for its last {FLUSH_INTERVAL_S:g} s)", flush=True)
     try:
         while not stop and (end is None or time.monotonic() < end):
-            node.take(0.05)
+            node.take(node.wait_s(0.05))
             writer.flush_if_due()  # when nothing arrives, the last messages still reach the disk
         _drain(node)
     finally:

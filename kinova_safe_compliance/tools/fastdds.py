@@ -14,11 +14,12 @@ A best-effort subscriber that stops taking for a while, as a bag recorder desche
 
 Measured (a lockstep run of the graph recorded by ``bag_record``, the recorder SIGSTOPped once in
 the middle): with the defaults a stall of 100 steps lost 41 consecutive steps of every topic, 0.4 s
-lost 32 and 0.8 s 365; with the profile, 100 steps lost nothing (a test does this) and 150 steps
+lost 32 and 0.8 s 365; with the profile, 100 steps lost nothing and 150 steps
 the oldest 20-21 of the estimator's topics (its segment); with 4 MiB segments on the nodes as
 well, 0.8 s lost nothing. Such stalls happen by themselves: a recorder stopped taking for 275 ms
 at the start of a run (once in about 25 runs beside two busy processes, cause not found) and lost
-24 steps of every topic.
+24 steps of every topic. A lockstep driver with ``lockstep_recorder_lag_s`` (the experiments'
+trials: 0.05 s) keeps the graph within that lag of the recorder, inside these limits.
 
 A profile the user chose (``FASTRTPS_DEFAULT_PROFILES_FILE``, or ``FASTDDS_DEFAULT_PROFILES_FILE``
 of Fast DDS 3) is always kept.

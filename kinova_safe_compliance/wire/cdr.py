@@ -20,11 +20,13 @@ import numpy as np
 from kinova_safe_compliance.errors import KinovaSafeComplianceError
 
 __all__ = ["CDR_LE", "CdrError", "DecodedJointState", "DecodedWrench", "Header", "SIX", "STAMP", "Stamp", "U32",
-           "Vector3", "Wrench", "cdr_string", "deserialize", "read_joint_state", "read_wrench", "typestore"]
+           "Vector3", "Wrench", "cdr_string", "deserialize", "leading_stamp_ns", "read_joint_state", "read_wrench",
+           "typestore"]
 
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
 U32 = struct.Struct("<I")
 STAMP = struct.Struct("<iI")
+_STAMP_BE = struct.Struct(">iI")
 SIX = struct.Struct("<6d")  # a wrench: force then torque
 
 
@@ -129,6 +131,19 @@ def _doubles(raw: bytes, pos: int) -> tuple[np.ndarray, int]:
     if pos + 8 * count > len(raw):
         raise CdrError(f"{count} doubles at byte {pos} do not fit in {len(raw)} bytes")
     return np.frombuffer(raw, "<f8", count, pos), pos + 8 * count
+
+
+def leading_stamp_ns(raw: bytes) -> int:
+    """The stamp [ns] that a message's CDR bytes begin with (a Header's, or a Clock's time), in
+    either byte order.
+
+    Raises:
+        CdrError: bytes too few to hold an encapsulation and a stamp.
+    """
+    if len(raw) < 12:
+        raise CdrError(f"{len(raw)} bytes are too few for a stamp")
+    sec, nanosec = (STAMP if raw[1] == 1 else _STAMP_BE).unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def read_joint_state(raw: bytes) -> DecodedJointState | None:

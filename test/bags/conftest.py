@@ -4,14 +4,12 @@ The recorded run is the whole graph (driver, wrench publisher, estimator, qp_con
 lockstep on a short scenario (payload, torque mode, end at 1.1 s), recorded by ``bag_record``
 through the experiments' :class:`~kinova_safe_compliance.experiments.trial.TrialRunner` (the
 driver's start gate counts the recorder, and the wrench publisher's does on /ft_sensor/wrench, so
-no sample is published before the recorder listens). Made once per session, and never again:
-a recording that lacks a step's joint state or wrench fails every test that uses it, naming the
-steps. Nothing else makes up for a loss: the 1 kHz topics are best effort (the contract's
-``sensor_data``; a reliable reader would not match their writers), so the recorder, which the
-lockstep graph does not wait for, keeps every step only while it is less than ~130 steps behind
-(the estimator's shared-memory segment; its own port holds 910, its queues 10 000 messages, its
-health check 5 s: tools/fastdds.py). The graph runs at niceness +5 beside it so that it keeps up;
-a recorder that still falls that far behind is a bug to find, not to record around.
+no sample is published before the recorder listens, and the driver holds the graph while the
+recorder is more than 50 steps behind: ``lockstep_recorder_lag_s``). Made once per session, and
+never again: a recording that lacks a step's joint state or wrench fails every test that uses it,
+naming the steps. Nothing else makes up for a loss: the 1 kHz topics are best effort (the
+contract's ``sensor_data``; a reliable reader would not match their writers), so a recorder kept
+within 50 steps of the graph that still loses one is a bug to find, not to record around.
 """
 
 from __future__ import annotations
@@ -106,8 +104,8 @@ def lockstep_bag(tmp_path_factory):
     incomplete = incomplete_steps(bag)
     if incomplete:
         pytest.fail(f"the lockstep recording lacks the joint state or the wrench of steps {incomplete} "
-                    f"(the first 20, in ms): the recorder fell behind the graph and best-effort DDS dropped "
-                    f"them; recorder log: {directory / 'bag_record.log'}", pytrace=False)
+                    f"(the first 20, in ms): best-effort DDS dropped them although the graph waits for the "
+                    f"recorder; recorder log: {directory / 'bag_record.log'}", pytrace=False)
     return bag
 
 

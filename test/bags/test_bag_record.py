@@ -145,6 +145,38 @@ def test_ctrl_z_does_not_stop_the_recorder(spawn, tmp_path):
     assert recorder.returncode == 0 and "bag_record: wrote" in log, log
 
 
+STALLING_RECORDER = Path(__file__).with_name("stalling_recorder.py")
+
+
+@pytest.mark.integration
+def test_a_recorder_whose_loop_stalls_for_1_s_holds_the_lockstep_graph_within_its_lag(tmp_path, bagkit):
+    """The recorder's loop sleeps 1 s of wall time at 0.3 s (simulated). Unheld, the lockstep graph
+    ran on to its end meanwhile (0.3 -> 1.0 s); the driver holds it once the recorder is
+    ``lockstep_recorder_lag_s`` (0.05 s, the trial runner's) behind what it last reported (every
+    10 ms), and every step of every 1 kHz topic is in the bag."""
+    from kinova_safe_compliance.experiments.exactness import final_counters
+    from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
+
+    class StallingRunner(TrialRunner):
+        def _recorder_args(self, trial, bag):
+            return [self.python, str(STALLING_RECORDER), "0.3", "1.0", *super()._recorder_args(trial, bag)[3:]]
+
+    topics = bagkit.lockstep_topics
+    scenario = ({"t": 0.0, "action": "start_torque_mode"}, {"t": 1.0, "action": "end"})
+    runner = StallingRunner(session_ros_environment(), timeout_s=150.0, retries=0)
+    bag = runner.run(Trial("stall", scenario, {}, topics), tmp_path).bag
+    log = (tmp_path / "bag_record.log").read_text()
+    stalled = [line.split() for line in log.splitlines() if line.startswith("stalled ")]
+    assert len(stalled) == 1, log
+    at_s, after_s = int(stalled[0][1]) * 1e-9, int(stalled[0][2]) * 1e-9
+    assert 0.3 <= at_s < 0.4 and after_s - at_s <= 0.05 + 0.01 + 0.005, (at_s, after_s)  # lag, report, 5 steps
+    data = read_bag(bag)
+    missing = {topic: sorted(set(range(1000)) - set((data[topic].stamp_ns // 1_000_000).tolist()))
+               for topic in topics}
+    assert not any(missing.values()), {topic: (m[0], m[-1], len(m)) for topic, m in missing.items() if m}
+    assert int(final_counters(bag)["gen3_driver"]["recorder_holds"]) >= 1
+
+
 def _recorder_pids(directory: Path) -> list[int]:
     """Pids of the bag_record processes recording into ``directory``."""
     found = []
@@ -158,8 +190,10 @@ def _recorder_pids(directory: Path) -> list[int]:
     return found
 
 
-def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: list) -> None:
-    """From ``at_s`` of simulated time (/clock) on, SIGSTOP the trial's recorder for ``steps`` steps.
+def _stall_recorder(context, directory: Path, at_s: float, stop_s: float, done: list) -> None:
+    """From ``at_s`` of simulated time (/clock) on, SIGSTOP the trial's recorder for ``stop_s`` of
+    wall time; ``done`` gets (simulated time stopped, simulated time at the end of the stop, pids,
+    undone stops, wall time the stop lasted).
 
     A stop that lands while the recorder's listener holds its port's lock holds up every writer
     that sends to it: Fast DDS times the lock out after 1 s and remakes the port, which lost the
@@ -186,6 +220,11 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
             executor.spin_once(timeout_sec=0.01)
         return now[0] >= t - 1e-6
 
+    def spin_for(wall_s: float) -> None:
+        deadline = time.monotonic() + wall_s
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+
     pids, stopped_at, undone, wall_s = [], None, [], None
     try:
         spin_until(at_s)
@@ -196,7 +235,7 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
                 os.kill(pid, signal.SIGSTOP)
             if spin_until(start + 3e-3, limit_s=0.25):
                 stopped_at, began = start, time.monotonic()
-                spin_until(start + steps * 1e-3)
+                spin_for(stop_s)
                 wall_s = time.monotonic() - began
                 break
             for pid in pids:
@@ -211,21 +250,21 @@ def _stall_recorder(context, directory: Path, at_s: float, steps: int, done: lis
 
 
 def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, list[int]]]:
-    """A 3 s lockstep trial whose recorder is stopped for 100 steps from 0.5 s on: (how the stop
-    went, the steps missing from each 1 kHz topic of its bag)."""
+    """A 3 s lockstep trial whose recorder is stopped for 1 s of wall time from 0.5 s on: (how the
+    stop went, the steps missing from each 1 kHz topic of its bag)."""
     from kinova_safe_compliance.experiments.trial import Trial, TrialRunner
 
     directory.mkdir()
     scenario = ({"t": 0.0, "action": "start_torque_mode"}, {"t": 3.0, "action": "end"})
     done: list = []
-    stopper = threading.Thread(target=_stall_recorder, args=(context, directory, 0.5, 100, done), daemon=True)
+    stopper = threading.Thread(target=_stall_recorder, args=(context, directory, 0.5, 1.0, done), daemon=True)
     stopper.start()
     runner = TrialRunner(session_ros_environment(), timeout_s=150.0, retries=0)
     bag = runner.run(Trial("stall", scenario, {}, topics), directory).bag
     stopper.join(5)
     (stopped, resumed, pids, undone, wall_s), = done
     assert len(pids) == 1 and stopped is not None and 0.5 <= stopped < 1.2, done  # mid-run
-    assert resumed - stopped >= 0.1 - 1e-6, done
+    assert wall_s >= 1.0 and 0.003 <= resumed - stopped <= 0.05 + 0.01 + 0.005, done  # held within the lag
     data = read_bag(bag)
     steps = set(range(3000))  # /clock's stamps are the steps too: its losses count like the others'
     return done[0], {topic: sorted(steps - set((data[topic].stamp_ns // 1_000_000).tolist())) for topic in topics}
@@ -233,14 +272,15 @@ def _stalled_trial(directory: Path, context, topics) -> tuple[tuple, dict[str, l
 
 @pytest.mark.stress
 @pytest.mark.slow
-def test_a_recorder_stopped_for_100_steps_of_a_lockstep_run_loses_nothing(tmp_path, rclpy_context, bagkit):
-    """With Fast DDS's shared-memory defaults (a port of 512 messages, 56 steps of these topics) the
-    recorder lost 41 steps of every topic here; its profile's port (8192) holds them, and 100 steps
-    are within what the estimator's default segment holds (~130: tools/fastdds.py). It failed in
-    12 of 30 runs without the removal of unused port files, the 5 s health check and the undoing
-    of a stop that holds the graph up. With them 1 of 18 still lost the whole stall, with a stop
-    of normal length and no sign why: an open bug, so this is a stress test, run once (no second
-    trial): a loss fails it with the stop's figures (when, how long in wall time, undone stops)."""
+def test_a_recorder_stopped_for_1_s_of_a_lockstep_run_holds_the_graph_and_loses_nothing(tmp_path, rclpy_context,
+                                                                                         bagkit):
+    """A whole recorder process stopped (SIGSTOP: Fast DDS's threads too) takes nothing; unheld,
+    the graph ran on past what the best-effort queues hold (the estimator's segment: ~130 steps,
+    tools/fastdds.py). The driver holds it within ``lockstep_recorder_lag_s`` of the recorder's
+    last report, so the stop costs wall time, not samples. A stop that holds up the writers (it
+    landed in a port's lock) is undone and tried again; 1 of 18 runs of the older, unheld test
+    lost the whole stall with no sign why, so this is a stress test, run once (no second trial):
+    a loss fails it with the stop's figures (when, how long in wall time, undone stops)."""
     topics = bagkit.lockstep_topics  # the nine 1 kHz topics of the lockstep bag fixture
     done, missing = _stalled_trial(tmp_path / "trial", rclpy_context, topics)
     lost = {topic: (m[0], m[-1], len(m)) for topic, m in missing.items() if m}

@@ -123,3 +123,21 @@ def test_batch_encoding_writes_what_encode_writes():
                                                       for s, n, w in zip(sec, nanosec, wrenches)]
     with pytest.raises(BagError):
         js.encode_many(sec, nanosec, np.zeros((3, 6)))
+
+
+@pytest.mark.parametrize("msgtype", ["rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState"])
+def test_the_leading_stamp_is_read_in_either_byte_order(msgtype):
+    from kinova_safe_compliance.bags import header_stamp_ns
+    from kinova_safe_compliance.wire.cdr import CdrError, leading_stamp_ns
+
+    t = TYPESTORE.types
+    time = t["builtin_interfaces/msg/Time"](sec=12, nanosec=345_000_000)
+    msg = (t[msgtype](clock=time) if msgtype.endswith("Clock") else
+           t[msgtype](header=t["std_msgs/msg/Header"](stamp=time, frame_id=""), name=[],
+                      position=np.zeros(0), velocity=np.zeros(0), effort=np.zeros(0)))
+    little = bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+    big = bytes(TYPESTORE.serialize_cdr(msg, msgtype, little_endian=False))
+    assert little[1] == 1 and big[1] == 0
+    assert leading_stamp_ns(little) == leading_stamp_ns(big) == header_stamp_ns(msgtype, big) == 12_345_000_000
+    with pytest.raises(CdrError, match="11 bytes are too few"):
+        leading_stamp_ns(little[:11])

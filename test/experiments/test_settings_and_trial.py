@@ -85,6 +85,9 @@ def test_a_trial_must_end_and_the_runner_adds_ports_and_the_recorder_gate(tmp_pa
     assert params["wrench_publisher"]["sensor_port"] == port and 0 < port < 65536
     assert params["gen3_driver"]["lockstep_min_subscribers"] == 3 and params["gen3_driver"]["seed"] == 4
     assert params["wrench_publisher"]["min_subscribers"] == 1  # the estimator: the wrench is not recorded
+    assert params["gen3_driver"]["lockstep_recorder_lag_s"] == 0.05  # the joint states are recorded: paced
+    unrecorded = dataclasses.replace(trial, topics=("/ft_sensor/wrench",))
+    assert runner._parameters(unrecorded, tmp_path / "scenario.yaml")["gen3_driver"]["lockstep_recorder_lag_s"] == 0.0
     recorded = dataclasses.replace(trial, topics=("/gen3/joint_states", "/ft_sensor/wrench"))
     assert runner._parameters(recorded, tmp_path / "scenario.yaml")["wrench_publisher"]["min_subscribers"] == 2
     args = runner._bringup_args(params)

@@ -394,6 +394,34 @@ def test_state_0_waits_until_the_start_gate_has_held_for_the_settle_time(rclpy_c
         driver.destroy_node()
 
 
+def test_a_recorder_behind_holds_the_answered_step_until_it_reports_or_leaves(make_rig, dyn):
+    """lockstep_recorder_lag_s 10 ms: before any report the recorder counts as behind from before
+    state 0, so the answered state 10 is held; a malformed report is rejected and holds on; a
+    report of 5 ms releases the graph until state 16; the recorder leaving releases it for good."""
+    rig = make_rig(reality_gap=False, lockstep_recorder_lag_s=0.01)
+    recorder = rig.peer.create_publisher(Clock, "/bag_record/progress", qos_for("/bag_record/progress"))
+    rig.spin_until(lambda: rig.node._sub_progress.get_publisher_count() >= 1, what="the recorder's match")
+    rig.controller, rig.stop_at = gravity(dyn), 40  # refused outside torque mode, but each one steps
+
+    def held_at(k: int, holds: int) -> None:
+        rig.spin_until(lambda: rig.node.counters["recorder_holds"] == holds, what=f"hold {holds}")
+        deadline = time.monotonic() + 0.2
+        while time.monotonic() < deadline:  # 0.2 s of wall time: nothing steps while held
+            rig.executor.spin_once(timeout_sec=0.005)
+        assert rig.last == k and rig.node.counters["steps"] == k
+
+    rig._answer(rig.last)
+    held_at(10, holds=1)
+    recorder.publish(b"\x00\x01\x00\x00\x05")  # 5 bytes: no stamp
+    rig.spin_until(lambda: rig.node.rejections.total("/bag_record/progress") == 1, what="the rejection")
+    held_at(10, holds=1)
+    recorder.publish(Clock(clock=stamp(5)))
+    held_at(16, holds=2)  # 16 ms - 5 ms > 10 ms
+    rig.peer.destroy_publisher(recorder)
+    rig.spin_until(lambda: rig.last == 40, what="the run without its recorder")
+    assert rig.node.counters["recorder_holds"] == 2 and rig.node.counters["missed_ticks"] == 0
+
+
 def test_another_seed_gives_another_run(make_rig):
     first = make_rig(reality_gap=True, seed=7).states[0][2]
     other = make_rig(reality_gap=True, seed=8).states[0][2]

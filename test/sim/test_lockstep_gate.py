@@ -1,8 +1,9 @@
-"""The lockstep gate's decisions, one transition per test, with times in seconds (no DDS)."""
+"""The lockstep gate's decisions, one transition per test, with times in seconds (no DDS), and
+the recorder's pace, with stamps in ns."""
 
 import pytest
 
-from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate
+from kinova_safe_compliance.sim.lockstep_gate import GateAction, LockstepGate, RecorderPace
 
 NOTHING, FIRST, AGAIN = GateAction.NOTHING, GateAction.PUBLISH_FIRST, GateAction.REPUBLISH
 STEP, GIVE_UP = GateAction.STEP_WITHOUT_COMMAND, GateAction.GIVE_UP
@@ -116,3 +117,26 @@ def test_no_give_up_once_answered():
 ])
 def test_repr_names_the_phase(phase, make):
     assert phase in repr(make())
+
+
+MS = 1_000_000  # [ns]
+
+
+def test_a_pace_of_zero_never_holds():
+    pace = RecorderPace(0)
+    assert not pace.behind(10_000 * MS)
+
+
+def test_the_pace_holds_a_state_more_than_the_lag_past_the_recorder():
+    pace = RecorderPace(50 * MS)
+    assert not pace.behind(0) and not pace.behind(49 * MS)  # no report yet: counted from before state 0
+    assert pace.behind(50 * MS)
+    pace.progress(20 * MS)
+    assert not pace.behind(70 * MS) and pace.behind(71 * MS)
+    pace.progress(60 * MS)
+    assert not pace.behind(110 * MS) and pace.behind(111 * MS)
+
+
+def test_a_negative_lag_is_refused():
+    with pytest.raises(ValueError, match=">= 0 ns"):
+        RecorderPace(-1)
