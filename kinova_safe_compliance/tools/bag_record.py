@@ -39,16 +39,18 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, header_stamp_ns, qos_profile
+from kinova_safe_compliance.bags import FLUSH_INTERVAL_S, BagError, BagWriter, qos_profile
 from kinova_safe_compliance.bags.progress import ProgressReport
 from kinova_safe_compliance.contract import load_contract, message_type
 from kinova_safe_compliance.tools.fastdds import BAG_RECORD_PROFILE, remove_unused_ports, with_profile
+from kinova_safe_compliance.wire.cdr import CdrError, leading_stamp_ns
+from kinova_safe_compliance.wire.topics import TOPICS
 
 __all__ = ["BagRecorder", "default_topics", "main"]
 
 _DEPTH = 10000  # 2.5 s of the four 1 kHz streams: a recorder starved of CPU for a while catches up
-_STATES = "/gen3/joint_states"  # the stream whose progress the recorder reports
-_PROGRESS = "/bag_record/progress"
+_STATES = TOPICS.gen3.joint_states  # the stream whose progress the recorder reports
+_PROGRESS = TOPICS.bag_record.progress
 _CAUGHT_UP_S = 0.001  # a wait this long with nothing new, and the recorder reports that it has caught up
 
 
@@ -99,7 +101,6 @@ class BagRecorder(Node):
             self._subs.append((sub, topic))
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, self.context.handle)
         self.progress = ProgressReport()
-        self._states_type = contract.topic(_STATES)["type"]
         self._pub_progress = None
         if _STATES in topics:
             entry = contract.topic(_PROGRESS)
@@ -111,14 +112,12 @@ class BagRecorder(Node):
         # ROS time is the system clock unless use_sim_time: then ask the node's clock.
         return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
 
-    def wait_s(self, idle_s: float) -> float:
-        """How long the next :meth:`take` may wait: ``idle_s``, or the short wait after which an
-        unreported progress is reported (the lockstep driver may be holding for it)."""
-        return _CAUGHT_UP_S if self._pub_progress is not None and self.progress.pending else idle_s
-
     def take(self, timeout_s: float) -> int:
         """Wait up to ``timeout_s`` for messages, write every one queued, and report the progress
-        when it is due; returns how many were written."""
+        when it is due; returns how many were written. With a progress not yet reported it waits
+        only ``_CAUGHT_UP_S``, then reports it: the lockstep driver may be holding for it."""
+        if self._pub_progress is not None and self.progress.pending:
+            timeout_s = min(timeout_s, _CAUGHT_UP_S)
         wait_set = self._wait_set
         wait_set.clear_entities()
         for sub, _ in self._subs:
@@ -139,9 +138,10 @@ class BagRecorder(Node):
         return count
 
     def _written(self, raw: bytes) -> None:
-        stamp = header_stamp_ns(self._states_type, raw)
-        if stamp is not None:
-            self.progress.written(stamp)
+        try:
+            self.progress.written(leading_stamp_ns(raw))
+        except CdrError:  # too short for a stamp: written to the bag as it came, not progress
+            pass
 
     def _report(self, caught_up: bool) -> None:
         if self._pub_progress is None:
@@ -168,7 +168,7 @@ def _drain(node: BagRecorder, quiet_s: float = 0.2, limit_s: float = 2.0) -> Non
     end = time.monotonic() + limit_s
     quiet_since = time.monotonic()
     while time.monotonic() < end and time.monotonic() - quiet_since < quiet_s:
-        if node.take(node.wait_s(0.02)):
+        if node.take(0.02):
             quiet_since = time.monotonic()
 
 
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
           f"{writer.staged}, on disk but for its last {FLUSH_INTERVAL_S:g} s)", flush=True)
     try:
         while not stop and (end is None or time.monotonic() < end):
-            node.take(node.wait_s(0.05))
+            node.take(0.05)
             writer.flush_if_due()  # when nothing arrives, the last messages still reach the disk
         _drain(node)
     finally:
